@@ -1,0 +1,16 @@
+"""spart_uq: uncertainty quantification for the penetration depth of a spinning,
+rocket-assisted soil penetrator (SPART).
+
+Layers, each importing only those above it in this list:
+
+1. :mod:`spart_uq.model` -- the paper's physics, pure NumPy.
+2. :mod:`spart_uq.numerics` -- the vectorised mission solver, :func:`simulate`.
+3. :mod:`spart_uq.probability` -- distributions, samplers, SALib wrappers, spin gain.
+4. :mod:`spart_uq.runner` -- chunked, resumable, parallel batch execution.
+5. :mod:`spart_uq.studies` -- study files, tables, figures and reports.
+6. :mod:`spart_uq.terminal` -- the ``spart-uq`` command line.
+"""
+from .numerics import simulate
+
+__version__ = "0.1.0"
+__all__ = ["simulate"]

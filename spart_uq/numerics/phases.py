@@ -1,0 +1,478 @@
+"""The three mission phases of MODEL.md, each advancing many trajectories at once.
+
+A phase takes a :class:`Rows` of parameters (one entry per trajectory) and a
+:class:`State`, and returns the state at its end.  Where the integrand allows,
+a phase is solved in closed form (constant spin and no strength attenuation:
+the coasting depth is a rational integral in V, the matched burn a linear ODE
+in M); otherwise by fixed-step RK4 in a variable chosen to keep the integrand
+smooth (see :mod:`spart_uq.numerics.integrate`).
+
+Independent variables
+---------------------
+coast : psi = asinh(V / k), k = sqrt((F0 - M g sin(theta)) / B).  Poncelet's
+    dx/dpsi = (M/B) tanh(psi) is bounded and analytic in a strip of width pi/2,
+    so only the smooth ratio of the full drag law to Poncelet's varies.
+dynamic spin while coasting : omega itself (it falls monotonically, Eq. (2)-(3)),
+    so the instant it reaches 0 is an end point, not a kink inside a step.
+matched burn : the mass M, from M0 to M0 - M_ch (a known interval).
+constant thrust : time t over the known burn time M_ch I_sp / R.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import model
+from .integrate import cubic_factor, log1p_ratio, rational_antiderivative, rk4
+
+# Step counts of the fixed-step integrators, chosen so that every depth and time
+# is within 1e-6 (relative) of solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
+N_COAST = 24
+N_SPIN = 12
+N_BURN = 12
+N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
+N_CLIMB = 24
+
+NO_STOP = "no stop: the soil drag at low speed does not exceed the weight M g sin(theta)"
+NEG_THRUST = "negative thrust: holding V_opt would need R < 0 (drag below the weight)"
+NO_CLIMB = "no climb: thrust R cannot raise the speed to V_opt"
+
+
+def where_rows(mask):
+    """Index of the True rows: a slice (views, no copies) when all are True."""
+    return slice(None) if mask.all() else np.flatnonzero(mask)
+
+
+class Rows(dict):
+    """Per-trajectory parameters: name -> (m,) float array, with attribute access."""
+
+    __getattr__ = dict.__getitem__
+
+    def take(self, idx):
+        return Rows({k: v[idx] for k, v in self.items()})
+
+
+@dataclass
+class State:
+    """Kinematic state of m trajectories: speed [m/s], time [s], depth [m], spin [rad/s]."""
+
+    V: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    omega: np.ndarray
+
+    def take(self, idx):
+        return State(self.V[idx], self.t[idx], self.x[idx], self.omega[idx])
+
+    def copy(self):
+        return State(self.V.copy(), self.t.copy(), self.x.copy(), self.omega.copy())
+
+    def put(self, idx, other):
+        for f in ("V", "t", "x", "omega"):
+            getattr(self, f)[idx] = getattr(other, f)
+
+
+@dataclass(frozen=True)
+class Law:
+    """The model options of one call: spin law and whether I is given."""
+
+    spin: str       # none | constant | routh | dynamic
+    gravity: bool
+
+
+# --------------------------------------------------------------------------
+# Drag and spin in the solver's terms
+# --------------------------------------------------------------------------
+
+def inertia(P, M):
+    """I [kg m^2]: the given one, else a mu M with the current mass (MODEL.md)."""
+    return np.where(np.isnan(P.I), model.default_inertia(P.a, P.mu, M), P.I)
+
+
+def spin_of(law, P, V, M, omega_state):
+    """Spin rate seen by the drag law [rad/s] for the law's rule (MODEL.md)."""
+    if law.spin == "constant":
+        return P.omega0
+    if law.spin == "routh":
+        return model.routh_omega(V, M, inertia(P, M), P.mu)   # Eq. (5)
+    return omega_state  # dynamic (or unused for none)
+
+
+def drag(law, P, V, omega, x):
+    """Soil drag [N]: F_V (2 - e^(-alpha x)) for spin 'none', else Eq. (8)/(9)."""
+    if law.spin == "none":
+        return model.poncelet_drag(V, P.F0, P.B) * model.attenuation(x, P.alpha)
+    return model.spin_drag(V, omega, x, P.F0, P.B, P.a, P.b, P.Delta,
+                           P.alpha, P.b1, P.omega1)
+
+
+def rational_coefficients(law, P, M, omega):
+    """(p, c) with F = F_V (V + Delta)/(p V + c) when alpha = 0 and omega is fixed.
+
+    constant spin or dynamic spin frozen at ``omega``: p = 1 + b,
+    c = Delta + b a omega + b1 omega1; Routh (5): omega = mu M V / I, so
+    p = 1 + b + b a mu M / I and c = Delta + b1 omega1.
+    """
+    if law.spin == "routh":
+        p = 1.0 + P.b + P.b * P.a * P.mu * M / inertia(P, M)
+        return p, P.Delta + P.b1 * P.omega1
+    return 1.0 + P.b, P.Delta + P.b * P.a * omega + P.b1 * P.omega1  # constant, dynamic
+
+
+# --------------------------------------------------------------------------
+# Coasting, Eq. (1) with R = 0
+# --------------------------------------------------------------------------
+
+def _cubic_positive(c3, c2, c1, c0, v_hi):
+    """True where c3 V^3 + c2 V^2 + c1 V + c0 > 0 on all of [0, v_hi] (c3 > 0)."""
+    Q = lambda v: ((c3 * v + c2) * v + c1) * v + c0  # noqa: E731
+    ok = (c0 > 0) & (Q(v_hi) > 0)
+    disc = c2 * c2 - 3.0 * c3 * c1
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    v_min = (-c2 + sq) / (3.0 * c3)            # the local minimum of the cubic
+    inside = (disc > 0) & (v_min > 0) & (v_min < v_hi)
+    return ok & ~(inside & (Q(np.clip(v_min, 0.0, None)) <= 0))
+
+
+def closed_antiderivative(law, P, M, omega, v_max):
+    """Depth antiderivative G(V) of a coast at fixed mass and spin with alpha = 0.
+
+    Spin 'none' (Poncelet): G = M/(2B) ln(F0' + B V^2), F0' = F0 - M g sin(theta).
+    Otherwise dx/dV = M V (pV + c) / Q(V) with the cubic
+    Q = (F0 + BV^2)(V + Delta) - M g sin(theta) (pV + c), integrated by partial
+    fractions.  The depth from v_hi down to v_lo is G(v_hi) - G(v_lo).
+
+    Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
+    """
+    gs = P.gs
+    if law.spin == "none":
+        F0p = P.F0 - M * gs
+        ok = F0p > 0
+        F0p = np.where(ok, F0p, P.F0)
+        return (lambda v: M / (2.0 * P.B) * np.log(F0p + P.B * v * v)), ok
+    p, c = rational_coefficients(law, P, M, omega)
+    c1, c0 = P.F0 - M * gs * p, P.F0 * P.Delta - M * gs * c
+    c2 = P.B * P.Delta
+    ok = _cubic_positive(P.B, c2, c1, c0, v_max)
+    r, s, q = cubic_factor(P.B, c2, c1, c0, -P.Delta)
+    n2, n1 = M * p, M * c
+    return (lambda v: rational_antiderivative(n2, n1, 0.0, P.B, r, s, q, v)), ok
+
+
+def coast_closed(law, P, M, omega, v_hi, v_lo):
+    """Depth [m] of a coast from v_hi down to v_lo at fixed mass and spin, alpha = 0.
+
+    Returns (depth, ok); see :func:`closed_antiderivative`.
+    """
+    G, ok = closed_antiderivative(law, P, M, omega, np.maximum(v_hi, v_lo))
+    return G(v_hi) - G(v_lo), ok
+
+
+def coast_rk(law, P, M, st, v_lo, omega_fn):
+    """Coast from st.V down to v_lo by RK4 in psi = asinh(V/k); any alpha, any spin rule.
+
+    With k^2 = (F0 - M g sin(theta))/B, Poncelet's dx/dpsi = (M/B) tanh(psi) and
+    dt/dpsi = M/(B k cosh(psi)) are smooth and bounded, so only the smooth ratio
+    of Poncelet's drag to the full law varies.  omega_fn(V, t) gives the spin
+    [rad/s].  Returns (state at v_lo, ok) where ok is False if the net
+    decelerating force F - M g sin(theta) was ever <= 0.
+    """
+    Mg = M * P.gs
+    k = np.sqrt(np.maximum(np.abs(P.F0 - Mg), 1e-300) / P.B)
+    worst = [np.full(M.shape, np.inf)]
+
+    def rhs(psi, y):
+        t, x = y
+        V = k * np.sinh(psi)
+        net = drag(law, P, V, omega_fn(V, t), x) - Mg
+        worst[0] = np.minimum(worst[0], net)
+        dt = -M * np.sqrt(k * k + V * V) / net  # dV < 0 while coasting
+        return dt, V * dt
+
+    t, x = rk4(rhs, np.arcsinh(st.V / k), np.arcsinh(v_lo / k), (st.t, st.x), N_COAST)
+    omega = omega_fn(v_lo, t) if law.spin != "none" else np.zeros_like(t)
+    return State(np.array(v_lo, dtype=float), t, x, omega * np.ones_like(t)), worst[0] > 0
+
+
+def _spin_coast(law, P, M, st, v_lo):
+    """Dynamic spin: coast while omega > 0, ending at omega = 0 or at v_lo, first reached.
+
+    While coasting, (1)-(3) give I omega - mu M V + mu M g sin(theta) t = const
+    (MODEL.md): in omega as variable, dV/domega = I/(mu M) (1 - M g s/F) and
+    dt/domega = -I/(mu F).  Rows whose speed would fall below v_lo before the
+    spin stops are redone in psi (:func:`coast_rk`) with omega from that invariant.
+    """
+    I = inertia(P, M)
+    Mg = M * P.gs
+
+    def rhs(w, y):
+        V, t, x = y
+        F = drag(law, P, V, w, x)
+        dt = -I / (P.mu * F)
+        return I / (P.mu * M) * (1.0 - Mg / F), dt, V * dt
+
+    V, t, x = rk4(rhs, st.omega, np.zeros_like(st.omega), (st.V, st.t, st.x), N_SPIN)
+    out, ok = State(V, t, x, np.zeros_like(V)), np.ones(V.shape, bool)
+    short = ~(V >= v_lo)
+    if np.any(short):
+        Ps, Ms, Is, s0 = P.take(short), M[short], I[short], st.take(short)
+
+        def omega_fn(Vq, tq):  # the coasting invariant, (1)-(3)
+            w = s0.omega + Ps.mu * Ms * ((Vq - s0.V) - Ps.gs * (tq - s0.t)) / Is
+            return np.maximum(w, 0.0)
+
+        s1, ok1 = coast_rk(law, Ps, Ms, s0, v_lo[short], omega_fn)
+        out.put(short, s1)
+        ok[short] = ok1
+    return out, ok
+
+
+def coast(law, P, M, st, v_lo):
+    """Coast (R = 0) from st.V down to v_lo at mass M: the phase-1, phase-3 and L_in motion.
+
+    Returns (state, ok).  Time is tracked only where it matters (dynamic spin
+    or alpha > 0); closed-form rows keep st.t.
+    """
+    v_lo = np.broadcast_to(np.asarray(v_lo, dtype=float), M.shape).copy()
+    ok = np.ones(M.shape, bool)
+    st = st.copy()
+    if law.spin == "dynamic":
+        spinning = (st.omega > 0) & (st.V > v_lo)
+        if np.any(spinning):
+            s1, ok1 = _spin_coast(law, P.take(spinning), M[spinning], st.take(spinning),
+                                  v_lo[spinning])
+            st.put(spinning, s1)
+            ok[spinning] = ok1
+    out = State(v_lo.copy(), st.t.copy(), st.x.copy(), st.omega.copy())
+    frozen = st.omega <= 0 if law.spin == "dynamic" else np.ones(M.shape, bool)
+    todo = frozen & (st.V > v_lo)
+    closed = todo & (P.alpha == 0)
+    if np.any(closed):
+        idx = where_rows(closed)
+        Pc = P.take(idx)
+        w = Pc.omega0 if law.spin == "constant" else np.zeros_like(Pc.F0)
+        dx, ok1 = coast_closed(law, Pc, M[idx], w, st.V[idx], v_lo[idx])
+        out.x[idx] = st.x[idx] + dx
+        ok[idx] &= ok1
+    rk = todo & ~closed
+    if np.any(rk):
+        idx = where_rows(rk)
+        Ps, Ms, s0 = P.take(idx), M[idx], st.take(idx)
+        s1, ok1 = coast_rk(law, Ps, Ms, s0, v_lo[idx], _frozen_omega(law, Ps, Ms))
+        out.x[idx], out.t[idx] = s1.x, s1.t
+        ok[idx] &= ok1
+    if law.spin == "constant":
+        out.omega[:] = P.omega0
+    elif law.spin == "routh":
+        out.omega[:] = model.routh_omega(v_lo, M, inertia(P, M), P.mu)
+    elif law.spin == "none":
+        out.omega[:] = 0.0
+    return out, ok
+
+
+def _frozen_omega(law, P, M):
+    """omega_fn(V, t) for coast_rk where the spin follows its law without a kink
+    (dynamic rows reach here only once their spin has stopped)."""
+    if law.spin == "routh":
+        I = inertia(P, M)
+        return lambda V, t: model.routh_omega(V, M, I, P.mu)
+    if law.spin == "constant":
+        return lambda V, t: P.omega0
+    if law.spin == "dynamic":
+        return lambda V, t: np.zeros_like(V)
+    return lambda V, t: None
+
+
+# --------------------------------------------------------------------------
+# Engine phases
+# --------------------------------------------------------------------------
+
+def _spin_rate_rhs(law, P, I, F, R, omega):
+    """d omega/dt of Eq. (2)-(4) for dynamic spin, held at 0 once the spin has stopped."""
+    if law.spin != "dynamic":
+        return np.zeros_like(F)
+    acc = model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D)
+    return np.where((omega <= 0) & (acc < 0), 0.0, acc)
+
+
+def burn_closed(law, P, omega, M_start, M_stop):
+    """Matched burn at V_opt with fixed spin and alpha = 0, in closed form.
+
+    (1) with dV = 0: (1 - k_rot) R = F* - M g s, and dM/dt = -R/I_sp, so
+    dM/dx = -(F* - M g s)/C with C = (1 - k_rot) I_sp V_opt, whence
+    L_ps = C M_ch/(F* - M_start g s) * ln(1 + z)/z, z = M_ch g s/(F* - M_start g s).
+
+    Returns (L_ps [m], T_ps [s], ok); ok is False where R would be negative.
+    """
+    V = P.V_opt
+    F = drag(law, P, V, spin_of(law, P, V, M_start, omega), 0.0)
+    net0 = F - M_start * P.gs
+    ok = net0 > 0
+    net0 = np.where(ok, net0, 1.0)
+    M_ch = M_start - M_stop
+    C = (1.0 - P.k_rot) * P.I_sp * V
+    L = C * M_ch / net0 * log1p_ratio(M_ch * P.gs / net0)
+    return L, L / V, ok
+
+
+def burn_rk(law, P, st, M_start, M_stop):
+    """Matched burn at V_opt by RK4 in the mass M (any spin rule, any alpha).
+
+    dt/dM = -I_sp/R with R = (F - M g s)/(1 - k_rot) from (1); dx/dM = V dt/dM;
+    d omega/dM from (2)-(4).  Returns (state, ok).
+    """
+    V = P.V_opt
+    worst = [np.full(M_start.shape, np.inf)]
+
+    def rhs(M, y):
+        t, x, w = y
+        I = inertia(P, M)
+        F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
+        net = F - M * P.gs
+        worst[0] = np.minimum(worst[0], net)
+        R = net / (1.0 - P.k_rot)
+        dt = -P.I_sp / R
+        return dt, V * dt, _spin_rate_rhs(law, P, I, F, R, w) * dt
+
+    t, x, w = rk4(rhs, M_start, M_stop, (st.t, st.x, st.omega), N_BURN)
+    return State(V * np.ones_like(t), t, x, np.maximum(w, 0.0)), worst[0] > 0
+
+
+def _burn_spin_down(law, P, st, M_start):
+    """Dynamic spin that falls monotonically during the burn: RK4 in omega to omega = 0.
+
+    Returns (state, M) at the instant the spin stops (M may be past burn-out).
+    """
+    V = P.V_opt
+
+    def rhs(w, y):
+        M, t, x = y
+        I = inertia(P, M)
+        F = drag(law, P, V, w, x)
+        R = (F - M * P.gs) / (1.0 - P.k_rot)
+        dt = 1.0 / model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D)
+        return -R / P.I_sp * dt, dt, V * dt
+
+    M, t, x = rk4(rhs, st.omega, np.zeros_like(st.omega), (M_start, st.t, st.x), N_SPIN)
+    return State(V * np.ones_like(t), t, x, np.zeros_like(t)), M
+
+
+def burn_matched(law, P, st, M_start, M_stop):
+    """The engine phase in optimal mode: speed held at V_opt until M reaches M_stop.
+
+    Closed form where spin and drag are constant (alpha = 0 and the spin rule
+    gives a fixed omega); for dynamic spin that stops during the burn, RK4 in
+    omega up to the stop, then the rest; RK4 in M otherwise.  Returns (state, ok).
+    """
+    out = State(P.V_opt.copy(), st.t.copy(), st.x.copy(), st.omega.copy())
+    ok = np.ones(M_start.shape, bool)
+    fixed = _fixed_spin_in_burn(law, P, st)
+    if law.spin == "dynamic":
+        kappa = P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
+        falling = (st.omega > 0) & (kappa <= P.mu) & (P.gs >= 0)
+        if np.any(falling):
+            idx = np.flatnonzero(falling)
+            s1, M1 = _burn_spin_down(law, P.take(idx), st.take(idx), M_start[idx])
+            stops = M1 > M_stop[idx]       # the spin stops before burn-out
+            idx, s1, M1 = idx[stops], s1.take(stops), M1[stops]
+            st, M_start = st.copy(), M_start.copy()
+            st.put(idx, s1)
+            M_start[idx] = M1
+            fixed[idx] = True
+    closed = fixed & (P.alpha == 0)
+    if np.any(closed):
+        idx = where_rows(closed)
+        Pc = P.take(idx)
+        L, T, ok1 = burn_closed(law, Pc, np.zeros_like(Pc.F0), M_start[idx], M_stop[idx])
+        out.x[idx], out.t[idx], out.omega[idx] = st.x[idx] + L, st.t[idx] + T, st.omega[idx]
+        ok[idx] = ok1
+    if np.any(~closed):
+        idx = where_rows(~closed)
+        s1, ok1 = burn_rk(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx])
+        out.put(idx, s1)
+        ok[idx] = ok1
+    return out, ok
+
+
+def _fixed_spin_in_burn(law, P, st):
+    """Rows whose drag is constant during a matched burn (if alpha = 0)."""
+    if law.spin in ("none", "constant"):
+        return np.ones(st.V.shape, bool)
+    if law.spin == "routh":
+        return np.isnan(P.I)  # default I = a mu M gives omega = V/a
+    kappa = P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
+    return (st.omega <= 0) & (kappa <= P.mu) & (P.gs >= 0)
+
+
+def burn_thrust(law, P, st, M_start, T_burn):
+    """Constant-thrust engine: R fixed, speed free, for T_burn = M_ch I_sp/R, RK4 in t.
+
+    M(t) = M_start - R t/I_sp; dV/dt from (1), held at 0 once the penetrator is at
+    rest and the thrust cannot move it; d omega/dt from (2)-(4).  The speed
+    relaxes towards its terminal value on the time scale tau = M/(2 B V), so a
+    row takes N_THRUST steps per 4 tau of burn (rounded up to a power of two,
+    a function of the row alone, so results do not depend on the chunking).
+    Returns the state at burn-out.
+    """
+    tau = M_start / (2.0 * P.B * np.maximum(np.maximum(st.V, P.V_opt), 1.0))
+    want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
+    steps = 2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int)
+    out = st.copy()
+    for n in np.unique(steps):
+        idx = where_rows(steps == n)
+        out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
+                                     T_burn[idx], int(n)))
+    return out
+
+
+def _burn_thrust_rk(law, P, st, M_start, T_burn, n):
+    R = P.R
+    t0 = st.t
+
+    def rhs(t, y):
+        V, x, w = y
+        M = M_start - R * (t - t0) / P.I_sp
+        Vp = np.maximum(V, 0.0)
+        F = drag(law, P, Vp, spin_of(law, P, Vp, M, np.maximum(w, 0.0)), x)
+        acc = model.translational_acceleration(M, R, F, P.k_rot, P.gs)
+        acc = np.where((V <= 0) & (acc < 0), 0.0, acc)
+        return acc, Vp, _spin_rate_rhs(law, P, inertia(P, M), F, R, w)
+
+    V, x, w = rk4(rhs, t0, t0 + T_burn, (st.V, st.x, st.omega), n)
+    M_end = M_start - R * T_burn / P.I_sp
+    return State(np.maximum(V, 0.0), t0 + T_burn, x,
+                 _spin_after(law, P, np.maximum(V, 0.0), M_end, w))
+
+
+def _spin_after(law, P, V, M, w):
+    """Spin at the end of a segment for the law's rule [rad/s]."""
+    if law.spin == "dynamic":
+        return np.maximum(w, 0.0)
+    if law.spin == "none":
+        return np.zeros_like(V)
+    return spin_of(law, P, V, M, w) * np.ones_like(V)
+
+
+def climb(law, P, st, M_start):
+    """Entry below V_opt: fixed thrust R raises the speed to V_opt (RK4 in V).
+
+    dt/dV = M/((1 - k_rot) R + M g s - F), dM/dV = -(R/I_sp) dt/dV.
+    Returns (state at V_opt, mass there, ok); ok is False where the net force
+    is not positive on the way (R too low to reach V_opt).
+    """
+    R = P.R
+    worst = [np.full(M_start.shape, np.inf)]
+
+    def rhs(V, y):
+        t, x, M, w = y
+        F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
+        net = (1.0 - P.k_rot) * R + M * P.gs - F
+        worst[0] = np.minimum(worst[0], net)
+        dt = M / net
+        dw = _spin_rate_rhs(law, P, inertia(P, M), F, R, w) * dt
+        return dt, V * dt, -R / P.I_sp * dt, dw
+
+    t, x, M, w = rk4(rhs, st.V, P.V_opt, (st.t, st.x, M_start, st.omega), N_CLIMB)
+    V = P.V_opt.copy()
+    return State(V, t, x, _spin_after(law, P, V, M, w)), M, worst[0] > 0

@@ -1,0 +1,157 @@
+"""A scalar reference solver: one trajectory at a time, in time, with scipy's solve_ivp.
+
+It integrates Eqs. (1)-(5) of MODEL.md directly, state (V, x, omega, M) against
+time, with event location for every phase end.  It shares no numerics with
+the vectorised solver and is used to check it (tests) and as the baseline of
+the speed benchmark -- it is far too slow for studies.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .. import model
+
+
+class _Traj:
+    """Scalar parameters and the drag/spin laws of one trajectory."""
+
+    def __init__(self, p, spin, gravity):
+        self.p, self.spin = p, spin
+        self.mu = model.friction_arm(p["mu0"], p["D"], math.radians(p["beta_deg"]))
+        self.gs = model.G_EARTH * math.sin(math.radians(p["theta_deg"])) if gravity else 0.0
+        self.I_given = p.get("I", float("nan"))
+
+    def inertia(self, M):
+        I = self.I_given
+        return I if I == I else self.p["a"] * self.mu * M
+
+    def omega(self, V, M, w):
+        if self.spin == "constant":
+            return self.p["omega0"]
+        if self.spin == "routh":
+            return self.mu * M * V / self.inertia(M)
+        return max(w, 0.0)
+
+    def drag(self, V, M, w, x):
+        p = self.p
+        FV = (p["F0"] + p["B"] * V * V) * (2.0 - math.exp(-p["alpha"] * x))
+        if self.spin == "none":
+            return FV
+        om = self.omega(V, M, w)
+        return FV * (V + p["Delta"]) / (V + p["b1"] * p["omega1"] + p["b"] * (V + p["a"] * om)
+                                        + p["Delta"])
+
+    def domega(self, V, M, w, x, R, frozen):
+        if self.spin != "dynamic" or frozen:
+            return 0.0
+        F = self.drag(V, M, w, x)
+        return (self.p["k_rot"] * R * self.p["D"] / 2.0 - self.mu * F) / self.inertia(M)
+
+
+def _run(fun, y0, t_span, events, rtol):
+    sol = solve_ivp(fun, t_span, y0, method="DOP853", rtol=rtol, atol=1e-12 * rtol / 1e-11,
+                    events=events, dense_output=False)
+    return sol
+
+
+def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol):
+    """Integrate y = (V, x, omega, M, t) until V = V_stop, M = M_stop or t = t_max.
+
+    thrust: None (coast), 'matched' (dV = 0, R from (1)) or a fixed R [N].
+    Handles the spin reaching 0 (dynamic) by an event and a restart with the
+    spin frozen at 0 while the net moment brakes it.
+    """
+    p, y, t = tr.p, list(y0), t0
+    while True:
+        frozen = tr.spin == "dynamic" and y[2] <= 0.0 and _net_moment(tr, y, thrust) <= 0
+        fun = _rhs(tr, thrust, frozen)
+        events = [lambda t_, z: z[0] - V_stop, lambda t_, z: z[3] - M_stop]
+        if tr.spin == "dynamic" and not frozen:
+            events.append(lambda t_, z: z[2])
+        for e in events:
+            e.terminal = True
+        sol = _run(fun, y, (t, t_max), events, rtol)
+        y, t = list(sol.y[:, -1]), sol.t[-1]
+        hit = [len(te) > 0 for te in sol.t_events]
+        if hit[0] or hit[1] or sol.status == 0 or t >= t_max:
+            if hit[0]:
+                y[0] = V_stop
+            if tr.spin == "dynamic":
+                y[2] = max(y[2], 0.0)
+            return y, t
+        y[2] = 0.0  # spin stopped: restart frozen
+
+
+def _net_moment(tr, y, thrust):
+    V, x, w, M = y[:4]
+    F = tr.drag(V, M, 0.0, x)
+    R = _thrust(tr, thrust, V, M, 0.0, x)
+    return tr.p["k_rot"] * R * tr.p["D"] / 2.0 - tr.mu * F
+
+
+def _thrust(tr, thrust, V, M, w, x):
+    if thrust is None:
+        return 0.0
+    if thrust == "matched":
+        return (tr.drag(V, M, w, x) - M * tr.gs) / (1.0 - tr.p["k_rot"])
+    return thrust
+
+
+def _rhs(tr, thrust, frozen):
+    p = tr.p
+
+    def f(t, z):
+        V, x, w, M = z[0], z[1], (0.0 if frozen else z[2]), z[3]
+        R = _thrust(tr, thrust, V, M, w, x)
+        F = tr.drag(V, M, w, x)
+        dV = 0.0 if thrust == "matched" else ((1 - p["k_rot"]) * R + M * tr.gs - F) / M
+        dw = tr.domega(V, M, w, x, R, frozen)
+        return [dV, V, dw, -R / p["I_sp"]]
+
+    return f
+
+
+def reference_mission(params, *, V_opt, spin="constant", engine="matched", gravity=True,
+                      rtol=1e-11):
+    """One trajectory through MODEL.md's mission, integrated in time with solve_ivp.
+
+    Parameters
+    ----------
+    params : dict -- every input of :func:`spart_uq.simulate` as a float (I optional).
+    V_opt : float -- the optimal speed [m/s] (from the vectorised solver's rule).
+    spin, engine, gravity : as :func:`spart_uq.simulate`.
+    rtol : float -- relative tolerance of DOP853.
+
+    Returns
+    -------
+    dict with L_in, L_vopt, L_ps, L_v0, L_tot [m], T_ps [s], omega_end [rad/s].
+    """
+    p = {**model.NOMINAL, **params}
+    tr = _Traj(p, spin, gravity)
+    w0 = p["omega0"] if spin in ("constant", "dynamic") else 0.0
+    big, M0, M1 = 1e6, p["M0"], p["M0"] - p["M_ch"]
+    y0 = [p["V_ent"], 0.0, w0, M0]
+    if p["M_ch"] <= 0:
+        y, _ = _segment(tr, y0, 0.0, None, -1.0, 0.0, big, rtol)
+        return dict(L_in=y[1], L_vopt=y[1], L_ps=0.0, L_v0=0.0, L_tot=y[1], T_ps=0.0,
+                    omega_end=tr.omega(0.0, M0, y[2]) if spin != "none" else 0.0)
+    y1, t1 = (_segment(tr, y0, 0.0, None, -1.0, V_opt, big, rtol)
+              if p["V_ent"] > V_opt else (y0, 0.0))
+    y_in, _ = _segment(tr, y1, t1, None, -1.0, 0.0, big, rtol)
+    if engine == "constant_thrust":
+        yb, tb = _segment(tr, y1, t1, p["R"], -1.0, -1.0, t1 + p["M_ch"] * p["I_sp"] / p["R"],
+                          rtol)
+    else:
+        yb, tb = y1, t1
+        if y1[0] < V_opt:  # climb at full thrust R
+            yb, tb = _segment(tr, y1, t1, p["R"], M1, V_opt, big, rtol)
+        if yb[3] > M1 + 1e-9 * M0:
+            yb, tb = _segment(tr, yb, tb, "matched", M1, -1.0, big, rtol)
+    y3, _ = _segment(tr, yb, tb, None, -1.0, 0.0, big, rtol)
+    L_vopt = y1[1]
+    return dict(L_in=y_in[1], L_vopt=L_vopt, L_ps=yb[1] - y1[1], L_v0=y3[1] - yb[1],
+                L_tot=y3[1], T_ps=tb - t1,
+                omega_end=tr.omega(0.0, M1, y3[2]) if spin != "none" else 0.0)

@@ -1,0 +1,171 @@
+"""The public solver: :func:`simulate` -- inputs checked, broadcast, solved in chunks."""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from numbers import Real
+
+import numpy as np
+import pandas as pd
+
+from .. import model
+from .mission import OUTPUTS, STATUS, solve, v_opt_numeric
+from .phases import Law, Rows
+
+SPIN_LAWS = ("none", "constant", "routh", "dynamic")
+ENGINES = ("matched", "constant_thrust")
+V_OPT_RULES = ("poncelet", "numeric")
+INPUTS = tuple(model.NOMINAL) + model.OPTIONAL
+
+#: Rows solved per internal block: small enough for the work arrays to stay in cache.
+CHUNK = 8192
+
+
+def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gravity=True,
+             chunk_size=CHUNK):
+    """Penetration depths of many SPART trajectories (MODEL.md), one row per trajectory.
+
+    Parameters
+    ----------
+    inputs : mapping of name -> scalar or (n,) array_like, or pandas.DataFrame
+        Any of ``D`` [m], ``beta_deg`` [deg], ``M0`` [kg], ``M_ch`` [kg],
+        ``V_ent`` [m/s], ``omega0`` [rad/s], ``theta_deg`` [deg], ``F0`` [N],
+        ``B`` [N s^2/m^2], ``mu0`` [-], ``a`` [m], ``b`` [-], ``Delta`` [m/s],
+        ``alpha`` [1/m], ``b1`` [m], ``omega1`` [rad/s], ``I_sp`` [N s/kg],
+        ``k_rot`` [-], ``R`` [N], ``I`` [kg m^2] (optional; default a mu M with
+        the current mass).  Values broadcast together; a name left out takes
+        its nominal value (:data:`spart_uq.model.NOMINAL`).
+    spin : {'none', 'constant', 'routh', 'dynamic'}, keyword-only
+        Spin law: no spin (Poncelet drag F_V), omega = omega0, Routh's (5), or
+        Eq. (2) integrated through every phase.
+    engine : {'matched', 'constant_thrust'}, keyword-only
+        Thrust throttled to hold V_opt, or fixed thrust R ignited at V_opt.
+    v_opt : {'poncelet', 'numeric'} or float, keyword-only
+        sqrt(F0/B), the argmax of V/F with the full drag law, or a speed [m/s].
+    gravity : bool, keyword-only
+        Include M g sin(theta) in (1).
+    chunk_size : int, keyword-only
+        Rows per internal block; results do not depend on it.
+
+    Returns
+    -------
+    pandas.DataFrame, (n, 9)
+        ``L_in, L_vopt, L_ps, L_v0, L_tot`` [m], ``T_ps`` [s], ``V_opt`` [m/s],
+        ``omega_end`` [rad/s] and ``status`` ('ok' or why no depth exists;
+        such rows hold NaN depths).
+
+    Raises
+    ------
+    ValueError, TypeError
+        Unknown name or option, non-finite value, a value outside its range,
+        M_ch >= M0, or arrays that do not broadcast.
+    """
+    law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
+    cols, n = _broadcast(inputs)
+    _check_values(cols, law, engine)
+    values = np.empty((len(OUTPUTS), n))
+    codes = np.empty(n, dtype=np.int8)
+    for i in range(0, n, chunk_size):
+        j = min(i + chunk_size, n)
+        block = {k: (v[i:j] if v.ndim else np.full(j - i, float(v))) for k, v in cols.items()}
+        res = _solve_block(law, engine, rule, block)
+        for row, k in enumerate(OUTPUTS):
+            values[row, i:j] = res[k]
+        codes[i:j] = res["status"]
+    index = inputs.index if isinstance(inputs, pd.DataFrame) else None
+    frame = pd.DataFrame(values.T, columns=list(OUTPUTS), index=index, copy=False)
+    frame["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS))
+    return frame
+
+
+def _solve_block(law, engine, rule, cols):
+    """Derived per-row quantities, then the mission solver, for one block."""
+    P = Rows(cols)
+    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
+    P["gs"] = (model.G_EARTH * np.sin(np.deg2rad(P.theta_deg)) if law.gravity
+               else np.zeros_like(P.F0))
+    if isinstance(rule, float):
+        P["V_opt"] = np.full_like(P.F0, rule)
+    elif rule == "numeric":
+        P["V_opt"] = v_opt_numeric(law, P)
+    else:
+        P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
+    with np.errstate(all="ignore"):
+        return solve(law, engine, P)
+
+
+def _check_options(spin, engine, v_opt, gravity, chunk_size):
+    if spin not in SPIN_LAWS:
+        raise ValueError(f"option 'spin' must be one of {SPIN_LAWS}; got {spin!r}")
+    if engine not in ENGINES:
+        raise ValueError(f"option 'engine' must be one of {ENGINES}; got {engine!r}")
+    if isinstance(v_opt, str):
+        if v_opt not in V_OPT_RULES:
+            raise ValueError(f"option 'v_opt' must be one of {V_OPT_RULES} or a speed [m/s]; "
+                             f"got {v_opt!r}")
+        rule = v_opt
+    elif isinstance(v_opt, Real) and not isinstance(v_opt, bool):
+        if not (np.isfinite(v_opt) and v_opt > 0):
+            raise ValueError(f"option 'v_opt' as a speed must be finite and > 0 m/s; got {v_opt!r}")
+        rule = float(v_opt)
+    else:
+        raise TypeError(f"option 'v_opt' must be a string or a number; got {type(v_opt).__name__}")
+    if not isinstance(gravity, (bool, np.bool_)):
+        raise TypeError(f"option 'gravity' must be True or False; got {gravity!r}")
+    if not isinstance(chunk_size, (int, np.integer)) or isinstance(chunk_size, bool) \
+            or chunk_size < 1:
+        raise ValueError(f"option 'chunk_size' must be a positive integer; got {chunk_size!r}")
+    return Law(spin, bool(gravity)), rule
+
+
+def _broadcast(inputs):
+    """Inputs -> dict of (n,) float arrays, with nominal values filled in."""
+    if isinstance(inputs, pd.DataFrame):
+        inputs = {c: inputs[c].to_numpy() for c in inputs.columns}
+    if not isinstance(inputs, Mapping):
+        raise TypeError(f"'inputs' must be a mapping or a pandas.DataFrame; "
+                        f"got {type(inputs).__name__}")
+    unknown = [k for k in inputs if k not in INPUTS]
+    if unknown:
+        raise ValueError(f"unknown input {unknown[0]!r}; allowed: {', '.join(INPUTS)}")
+    arrays = {}
+    for k, v in inputs.items():
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"input {k!r} must be numeric; got {v!r:.60}") from None
+        if a.ndim > 1:
+            raise ValueError(f"input {k!r} must be a scalar or 1-D array; got shape {a.shape}")
+        arrays[k] = a
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()), ())
+    except ValueError:
+        sizes = {k: a.shape[0] for k, a in arrays.items() if a.ndim == 1}
+        raise ValueError(f"input arrays do not broadcast: lengths {sizes}") from None
+    n = shape[0] if shape else 1
+    cols = {k: arrays.get(k, np.asarray(model.NOMINAL.get(k, np.nan), dtype=float))
+            for k in INPUTS}
+    return cols, n
+
+
+def _check_values(cols, law, engine):
+    for k, v in cols.items():
+        if k == "I" and np.all(np.isnan(v)):
+            continue
+        if k == "I":
+            v = v[~np.isnan(v)]
+        model._check_range(k, v)
+    bad = cols["M_ch"] >= cols["M0"]
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"input 'M_ch' must be < M0 (propellant is part of the mass); "
+                         f"row {i}: M_ch={cols['M_ch'][i]!r}, M0={cols['M0'][i]!r}")
+    if law.spin in ("routh", "dynamic"):
+        no_I = np.isnan(cols["I"]) & ((cols["a"] <= 0) | (cols["mu0"] <= 0))
+        if np.any(no_I):
+            raise ValueError(f"spin {law.spin!r} needs a moment of inertia: give 'I' > 0 or "
+                             "'a' > 0 and 'mu0' > 0 (I = a mu M)")
+    if law.spin == "dynamic" and np.any(cols["mu0"] <= 0):
+        raise ValueError("spin 'dynamic' needs 'mu0' > 0 (friction is what brakes the spin)")
+    if engine == "constant_thrust" and np.any((cols["M_ch"] > 0) & (cols["R"] <= 0)):
+        raise ValueError("input 'R' must be > 0 with engine='constant_thrust' and M_ch > 0 "
+                         "(the burn lasts M_ch I_sp / R)")
