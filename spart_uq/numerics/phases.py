@@ -30,7 +30,7 @@ from .integrate import cubic_factor, log1p_ratio, rational_antiderivative, rk4
 # is within 1e-6 (relative) of solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
 N_COAST = 24
 N_SPIN = 12
-N_BURN = 12
+N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
 N_CLIMB = 24
 

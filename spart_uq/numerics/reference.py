@@ -65,12 +65,13 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol):
     spin frozen at 0 while the net moment brakes it.
     """
     p, y, t = tr.p, list(y0), t0
-    while True:
+    for _ in range(100):
         frozen = tr.spin == "dynamic" and y[2] <= 0.0 and _net_moment(tr, y, thrust) <= 0
         fun = _rhs(tr, thrust, frozen)
         events = [lambda t_, z: z[0] - V_stop, lambda t_, z: z[3] - M_stop]
         if tr.spin == "dynamic" and not frozen:
             events.append(lambda t_, z: z[2])
+            events[-1].direction = -1  # the spin falling through 0
         for e in events:
             e.terminal = True
         sol = _run(fun, y, (t, t_max), events, rtol)
@@ -83,6 +84,7 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol):
                 y[2] = max(y[2], 0.0)
             return y, t
         y[2] = 0.0  # spin stopped: restart frozen
+    raise RuntimeError("reference solver: too many spin restarts")
 
 
 def _net_moment(tr, y, thrust):
