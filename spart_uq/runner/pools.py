@@ -1,0 +1,140 @@
+"""Ways of evaluating chunks: in this process, or in a joblib/loky process pool.
+
+A pool offers two methods, used by :mod:`spart_uq.runner.execute`:
+
+``map_unordered(task, indices)``
+    Generator of ``(i, data)`` pairs, ``data`` being the encoded chunk
+    (:func:`~spart_uq.runner.store.encode_chunk`), in completion order; chunks are
+    submitted in the order of ``indices``. A worker process that dies ends the
+    generator with :class:`WorkerDied` naming the chunks that may have been on it
+    (loky cannot say which one killed it, so all chunks dispatched and not returned).
+``run_isolated(task, i)``
+    Encoded chunk ``i`` computed alone in a worker process, so that a death can be
+    blamed on it; raises :class:`WorkerDied` if that worker dies too.
+
+An exception raised by the task itself propagates unchanged.
+The dask pool lives in :mod:`spart_uq.runner.dask_pool`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+import contextlib
+import warnings
+
+import joblib
+from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+from .store import encode_chunk
+
+__all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk"]
+
+
+@contextlib.contextmanager
+def _closing_quietly(results) -> Iterator:
+    """Close a joblib result generator, without joblib's warning about the tasks an
+    early stop leaves unused (we stop early only to raise an error of our own)."""
+    try:
+        yield results
+    finally:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r".*tasks .*(executed|processed)")
+            results.close()
+
+
+class WorkerDied(Exception):
+    """Internal: the worker process computing some chunks died.
+
+    Attributes
+    ----------
+    chunks : list of int
+        Chunks that were on the dead worker (or, for loky, on any worker).
+    """
+
+    def __init__(self, chunks: Iterable[int]):
+        self.chunks = sorted(chunks)
+        super().__init__(f"worker died while computing chunks {self.chunks}")
+
+
+def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
+    """Evaluate ``task(i)`` and encode it (runs in the worker).
+
+    Returns
+    -------
+    (int, bytes)
+        The chunk index and the parquet bytes of its table.
+    """
+    return i, encode_chunk(task(i), i)
+
+
+class SequentialPool:
+    """Chunks evaluated one after another in the calling process (``jobs=1``).
+
+    There is no fault isolation: a task that kills its process kills the run.
+    """
+
+    name = "sequential"
+    workers = 1
+
+    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
+        """Yield ``(i, data)`` for each index in order."""
+        for i in indices:
+            yield compute_chunk(task, i)
+
+    def run_isolated(self, task: Callable, i: int) -> bytes:  # pragma: no cover
+        """Not reachable: a sequential run never sees a worker die."""
+        return compute_chunk(task, i)[1]
+
+
+class LokyPool:
+    """Chunks evaluated by ``joblib.Parallel`` on the loky backend.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes, >= 2 (with 1, joblib would run in-process).
+    """
+
+    name = "loky"
+
+    def __init__(self, workers: int):
+        self.workers = max(int(workers), 2)
+
+    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
+        """Yield ``(i, data)`` as chunks finish; see the module docstring."""
+        dispatched: list[int] = []
+        returned: set[int] = set()
+
+        def calls():
+            for i in indices:
+                dispatched.append(i)
+                yield joblib.delayed(compute_chunk)(task, i)
+
+        # One chunk per batch, and no more queued than there are workers, so that
+        # the chunks blamed for a dead worker are about those actually running.
+        results = self._parallel(pre_dispatch="n_jobs")(calls())
+        try:
+            with _closing_quietly(results):
+                for i, data in results:
+                    returned.add(i)
+                    yield i, data
+        except TerminatedWorkerError as exc:
+            raise WorkerDied(i for i in dispatched if i not in returned) from exc
+
+    def run_isolated(self, task: Callable, i: int) -> bytes:
+        """Encoded chunk ``i``, computed alone in a worker process."""
+        try:
+            ((_, data),) = self._parallel()([joblib.delayed(compute_chunk)(task, i)])
+        except TerminatedWorkerError as exc:
+            raise WorkerDied([i]) from exc
+        return data
+
+    def _parallel(self, **options) -> joblib.Parallel:
+        """A ``joblib.Parallel`` yielding results as they complete."""
+        return joblib.Parallel(
+            n_jobs=self.workers,
+            backend="loky",
+            return_as="generator_unordered",
+            batch_size=1,
+            **options,
+        )

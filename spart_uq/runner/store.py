@@ -1,0 +1,315 @@
+"""On-disk layout of a chunked run: chunk files, checksums, manifest, folder lock.
+
+Layout under ``out_dir``::
+
+    chunks/manifest.json            {"format": 1, "fingerprint": {...}}
+    chunks/chunk-000000.parquet     one chunk's table (index not stored)
+    chunks/chunk-000000.sha256      "<sha256 hex>  chunk-000000.parquet" (sha256sum format)
+
+Every file is written atomically (temporary file in the same folder, ``fsync``,
+``os.replace``, ``fsync`` of the folder), and the checksum only after its parquet
+file, so a run killed at any instant never leaves a chunk that counts as done
+(:func:`chunk_state`) without being complete. Leftover temporary files are removed
+by the next run, which holds the folder lock while doing so.
+
+Only the parent process writes here; workers return encoded chunks as bytes
+(:func:`encode_chunk`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import hashlib
+import json
+import os
+import secrets
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .errors import ExecutionError, StaleRunError
+
+try:  # POSIX only; on other systems runs are not protected against a second writer
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None
+
+__all__ = [
+    "CHUNKS_DIR",
+    "MANIFEST_NAME",
+    "checksum_path",
+    "chunk_path",
+    "chunk_state",
+    "chunks_dir",
+    "completed_chunks",
+    "encode_chunk",
+    "file_sha256",
+    "folder_lock",
+    "prepare_folder",
+    "write_chunk",
+]
+
+CHUNKS_DIR = "chunks"
+MANIFEST_NAME = "manifest.json"
+_FORMAT = 1
+_TMP_MARK = ".tmp-"
+_HASH_BLOCK = 1 << 20  # bytes read at a time when hashing a file
+
+
+def chunks_dir(out_dir: str | os.PathLike) -> Path:
+    """Folder holding the chunk files of the run in ``out_dir``."""
+    return Path(out_dir) / CHUNKS_DIR
+
+
+def chunk_path(out_dir: str | os.PathLike, i: int) -> Path:
+    """Parquet file of chunk ``i`` (``chunks/chunk-{i:06d}.parquet``)."""
+    return chunks_dir(out_dir) / f"chunk-{i:06d}.parquet"
+
+
+def checksum_path(parquet: Path) -> Path:
+    """Checksum sidecar (``.sha256``) belonging to a chunk's parquet file."""
+    return parquet.with_suffix(".sha256")
+
+
+def encode_chunk(table: pd.DataFrame, i: int) -> bytes:
+    """Serialise one chunk to parquet bytes (runs in the worker).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame (rows, columns)
+        What ``task(i)`` returned. Its index is not stored: keep run identifiers
+        in a column.
+    i : int
+        Chunk index, only used in the error message.
+
+    Raises
+    ------
+    TypeError
+        If ``table`` is not a DataFrame.
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(
+            f"task({i}) returned {type(table).__name__}; expected a pandas.DataFrame"
+        )
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_pandas(table, preserve_index=False), sink)
+    return sink.getvalue().to_pybytes()
+
+
+def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes) -> None:
+    """Store the encoded chunk ``i``, then its SHA-256 sidecar, both atomically.
+
+    Raises
+    ------
+    ExecutionError
+        If a file cannot be written (disk full, read-only folder, ...); the
+        message names the file. Chunks written before stay on disk.
+    """
+    path = chunk_path(out_dir, i)
+    _write_file(path, data)
+    digest = hashlib.sha256(data).hexdigest()
+    _write_file(checksum_path(path), f"{digest}  {path.name}\n".encode())
+
+
+def chunk_state(out_dir: str | os.PathLike, i: int) -> str:
+    """State of chunk ``i`` on disk.
+
+    Returns
+    -------
+    str
+        ``"done"`` (parquet and sidecar present, checksum matches), ``"missing"``
+        (neither file present) or ``"corrupt"`` (anything else: a lone file, a
+        checksum mismatch, an unreadable file).
+    """
+    path = chunk_path(out_dir, i)
+    sidecar = checksum_path(path)
+    if not path.exists() and not sidecar.exists():
+        return "missing"
+    try:
+        expected = sidecar.read_text(encoding="ascii").split()[0]
+        actual = file_sha256(path)
+    except (OSError, IndexError, UnicodeDecodeError):
+        return "corrupt"
+    return "done" if actual == expected else "corrupt"
+
+
+def completed_chunks(out_dir: str | os.PathLike, n_chunks: int) -> list[int]:
+    """Indices ``0 <= i < n_chunks`` whose chunk is complete and intact on disk."""
+    return [i for i in range(n_chunks) if chunk_state(out_dir, i) == "done"]
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(_HASH_BLOCK), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def prepare_folder(out_dir: str | os.PathLike, fingerprint: dict, *, fresh: bool) -> None:
+    """Create ``out_dir/chunks`` and check or write its manifest.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder of the run (created if absent). Call under
+        :func:`folder_lock`.
+    fingerprint : dict
+        JSON-serialisable description of the run (study hash, seed, chunking).
+    fresh : bool
+        Delete an existing ``chunks`` folder first.
+
+    Raises
+    ------
+    StaleRunError
+        If the folder holds chunks of a run with another fingerprint, chunks
+        without a manifest, or an unreadable manifest (and ``fresh`` is False).
+    ExecutionError
+        If the folder cannot be created or written.
+    """
+    folder = chunks_dir(out_dir)
+    if fresh and folder.exists():
+        _guard_os(folder, shutil.rmtree, folder)
+    _guard_os(folder, folder.mkdir, parents=True, exist_ok=True)
+    wanted = json.loads(json.dumps(fingerprint, sort_keys=True))
+    found = _read_manifest(folder)
+    if found is None:
+        if any(folder.glob("chunk-*")):
+            raise StaleRunError(
+                f"{folder} holds chunk files but no {MANIFEST_NAME}; "
+                "use --fresh to start over or another --out"
+            )
+        manifest = {"format": _FORMAT, "fingerprint": wanted}
+        _write_file(folder / MANIFEST_NAME, json.dumps(manifest, indent=2).encode())
+    elif found != wanted:
+        raise StaleRunError(
+            f"{folder} holds chunks of a different run "
+            f"({_describe_difference(found, wanted)}); "
+            "use --fresh to start over or another --out"
+        )
+    _remove_temporaries(folder)
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
+    """Hold an exclusive lock on ``out_dir`` (created if absent) for one run.
+
+    The lock is an ``flock`` on the folder itself, so no file is left behind and
+    a killed run releases it.
+
+    Raises
+    ------
+    ExecutionError
+        If another process holds the lock, or the folder cannot be created.
+    """
+    folder = Path(out_dir)
+    _guard_os(folder, folder.mkdir, parents=True, exist_ok=True)
+    if fcntl is None:  # pragma: no cover
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ExecutionError(
+                f"another run is writing to {folder}; wait for it or use another --out"
+            ) from None
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def _read_manifest(folder: Path) -> dict | None:
+    """Fingerprint stored in ``folder``'s manifest, or None if there is none."""
+    path = folder / MANIFEST_NAME
+    if not path.exists():
+        return None
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+        return manifest["fingerprint"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise StaleRunError(
+            f"{path} is unreadable; use --fresh to start over or another --out"
+        ) from None
+
+
+def _describe_difference(found: dict, wanted: dict) -> str:
+    """Short text naming the fingerprint fields that differ."""
+    if not isinstance(found, dict):
+        return "manifest fingerprint is not a mapping"
+    keys = sorted(k for k in found.keys() | wanted.keys() if found.get(k) != wanted.get(k))
+    shown = "; ".join(
+        f"{k}: {_shown(found, k)} on disk, {_shown(wanted, k)} now" for k in keys[:3]
+    )
+    return shown + ("; ..." if len(keys) > 3 else "")
+
+
+def _shown(fingerprint: dict, key: str) -> str:
+    """One fingerprint value for a message (``missing`` if absent)."""
+    return repr(fingerprint[key]) if key in fingerprint else "missing"
+
+
+def _remove_temporaries(folder: Path) -> None:
+    """Delete temporary files left by a killed run (caller holds the lock)."""
+    for tmp in folder.glob(f".*{_TMP_MARK}*"):
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    """Atomically replace ``path`` with ``data``; OSError -> ExecutionError."""
+    _guard_os(path, _atomic_write, path, data)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, fsync, rename."""
+    tmp = path.with_name(f".{path.name}{_TMP_MARK}{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _guard_os(path: Path, func, *args, **kwargs):
+    """Call ``func``; turn an OSError into a one-line ExecutionError naming ``path``."""
+    try:
+        return func(*args, **kwargs)
+    except OSError as exc:
+        raise ExecutionError(f"cannot write {path}: {_reason(exc)}") from exc
+
+
+def _reason(exc: OSError) -> str:
+    """Plain-words cause of a failed write."""
+    if exc.errno == errno.ENOSPC:
+        return "no space left on the device (finished chunks are kept; free space and rerun)"
+    if exc.errno == errno.EDQUOT:
+        return "disk quota exceeded (finished chunks are kept; free space and rerun)"
+    if isinstance(exc, PermissionError) or exc.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
+        return "the folder is read-only or not writable (use another --out)"
+    return exc.strerror or str(exc)

@@ -1,0 +1,63 @@
+"""Toy chunk tasks for tests/test_runner.py (module-level so loky and dask can pickle them)."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def toy_task(i: int, *, seed: int, rows: int) -> pd.DataFrame:
+    """Chunk ``i`` of a toy Monte Carlo: ``rows`` runs from the child stream ``(seed, i)``."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+    return pd.DataFrame(
+        {
+            "run": np.arange(i * rows, (i + 1) * rows, dtype=np.int64),
+            "depth": rng.normal(1.5, 0.2, size=rows),
+            "u": rng.random(rows),
+        }
+    )
+
+
+def reference(seed: int, rows: int, n_chunks: int) -> pd.DataFrame:
+    """All chunks computed directly, in order (what every run must give back)."""
+    frames = [toy_task(i, seed=seed, rows=rows) for i in range(n_chunks)]
+    return pd.concat(frames, ignore_index=True)
+
+
+def slow_task(i: int, *, seed: int, rows: int, delay: float) -> pd.DataFrame:
+    """:func:`toy_task` after sleeping ``delay`` seconds."""
+    time.sleep(delay)
+    return toy_task(i, seed=seed, rows=rows)
+
+
+def failing_task(i: int, *, seed: int, rows: int, fail_on: int) -> pd.DataFrame:
+    """:func:`toy_task`, but chunk ``fail_on`` raises ValueError (a bug in the task)."""
+    if i == fail_on:
+        raise ValueError(f"toy bug in chunk {i}")
+    return toy_task(i, seed=seed, rows=rows)
+
+
+def dying_task(
+    i: int, *, seed: int, rows: int, die_on: int, marker_dir: str, always: bool = False
+) -> pd.DataFrame:
+    """:func:`toy_task`, but chunk ``die_on`` kills its process with ``os._exit(1)``.
+
+    The first attempt leaves a marker file in ``marker_dir`` (one per attempt); unless
+    ``always``, later attempts (the marker exists) compute normally.
+    """
+    if i == die_on:
+        attempts = sorted(Path(marker_dir).glob(f"died-{i}-*"))
+        if always or not attempts:
+            Path(marker_dir, f"died-{i}-{len(attempts)}-{os.getpid()}").touch()
+            time.sleep(0.05)
+            os._exit(1)
+    return toy_task(i, seed=seed, rows=rows)
+
+
+def not_a_frame(i: int) -> list:
+    """A broken task returning a list."""
+    return [i]
