@@ -1,9 +1,11 @@
-"""Uncertainty layer: distributions, samplers, SALib wrappers, spin gain.
+"""Layer 3 -- uncertainty: distributions, samplers, SALib wrappers, spin gain.
 
 One module per method, SALib-style: ``sobol_analysis.analyze(problem, Y)``.
 """
 
-from . import sobol_analysis
+from . import analysis, distributions, sampling, sobol_analysis
+from .gain import spin_gain
 from .sobol_analysis import SobolResult, to_salib_dict
 
-__all__ = ["SobolResult", "sobol_analysis", "to_salib_dict"]
+__all__ = ["SobolResult", "analysis", "distributions", "sampling", "sobol_analysis",
+           "spin_gain", "to_salib_dict"]

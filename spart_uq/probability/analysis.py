@@ -1,0 +1,130 @@
+"""Analyses of a finished sample: Sobol' and Morris indices, summary statistics of G.
+
+All tables are tidy pandas DataFrames; no printing, no global random state.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from SALib.analyze import morris as salib_morris
+from scipy import stats
+
+from . import sobol_analysis
+from .sampling import bootstrap_rng, unit_problem
+
+GAIN_BAND = (0.08, 0.10)  # the paper's claimed spin gain, 8-10 %
+INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
+
+
+def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, seed):
+    """Tidy S1/ST(/S2) table for one output of a Saltelli design (see sobol_analysis)."""
+    _require_finite(output, Y)
+    res = sobol_analysis.analyze(unit_problem(names), np.asarray(Y, float),
+                                 calc_second_order=second_order, num_resamples=num_resamples,
+                                 conf_level=conf_level, seed=bootstrap_rng(seed, 1))
+    df = res.to_df()
+    df.insert(0, "output", output)
+    return df[INDEX_COLUMNS]
+
+
+def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_base,
+                      num_resamples=200, steps=4):
+    """S1 and ST on the first N/2^k base points of the design, k = steps-1 .. 0.
+
+    SALib's Saltelli design is laid out base point by base point, so a prefix
+    of N' (2d + 2) rows is itself the design of N'.
+    """
+    per = (2 * len(names) + 2) if second_order else (len(names) + 2)
+    rows = []
+    for k in range(steps - 1, -1, -1):
+        n = n_base >> k
+        if n < 16:
+            continue
+        df = sobol_indices(names, Y[:n * per], output=output, second_order=second_order,
+                           num_resamples=num_resamples, conf_level=conf_level, seed=seed)
+        df = df[df["index"].isin(["S1", "ST"])].assign(N=n)
+        rows.append(df)
+    return pd.concat(rows, ignore_index=True)[["output", "parameter", "index", "N", "value", "conf"]]
+
+
+def morris_indices(names, X_unit, Y, *, output, levels, num_resamples, conf_level, seed):
+    """Tidy mu, mu_star, sigma table (SALib's morris.analyze on the unit cube).
+
+    SALib draws its bootstrap from a Generator seeded here, never the global state.
+    """
+    _require_finite(output, Y)
+    int_seed = int(bootstrap_rng(seed, 2).integers(1, 2**31 - 1))
+    res = salib_morris.analyze(unit_problem(names), np.asarray(X_unit, float),
+                               np.asarray(Y, float), num_resamples=num_resamples,
+                               conf_level=conf_level, num_levels=levels, seed=int_seed)
+    rows = []
+    for j, name in enumerate(names):
+        for key, conf in (("mu", None), ("mu_star", "mu_star_conf"), ("sigma", None)):
+            rows.append((output, name, np.nan, key, float(res[key][j]),
+                         float(res[conf][j]) if conf else np.nan))
+    return pd.DataFrame(rows, columns=INDEX_COLUMNS)
+
+
+def _require_finite(output, Y):
+    bad = ~np.isfinite(np.asarray(Y, float))
+    if bad.any():
+        raise ValueError(f"output {output!r} has {int(bad.sum())} runs without a value "
+                         "(their status is not 'ok'); sensitivity indices need every run: "
+                         "narrow the input ranges (see samples.parquet, column status)")
+
+
+def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
+    """Statistics of one output: n, mean, sd, 5/50/95 % quantiles with intervals.
+
+    Intervals: bootstrap percentile intervals (``num_resamples`` replicates)
+    for up to 20,000 values; beyond, the mean's normal interval and the
+    distribution-free order-statistic interval of each quantile.  For the
+    spin gain G also P(8 % <= G <= 10 %) and P(G < 0) with Wilson intervals.
+    Returns a tidy DataFrame: output, statistic, value, low, high.
+    """
+    v = np.asarray(values, float)
+    n_all, v = v.size, v[np.isfinite(v)]
+    rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
+    if v.size == 0:
+        return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
+    z = stats.norm.ppf(0.5 + conf_level / 2)
+    qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
+    point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
+             **{k: np.quantile(v, q) for k, q in qs.items()}}
+    ci = _bootstrap(v, qs, conf_level, num_resamples, seed) if v.size <= 20_000 \
+        else _asymptotic(v, qs, z, point)
+    rows += [(output, k, point[k], *ci.get(k, (np.nan, np.nan))) for k in point]
+    if output == "G":
+        for name, hit in (("P(8%<=G<=10%)", (v >= GAIN_BAND[0]) & (v <= GAIN_BAND[1])),
+                          ("P(G<0)", v < 0)):
+            rows.append((output, name, hit.mean(), *_wilson(hit.sum(), v.size, z)))
+    return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
+
+
+def _bootstrap(v, qs, conf_level, num_resamples, seed):
+    rng = bootstrap_rng(seed, 3, v.size)
+    idx = rng.integers(0, v.size, size=(num_resamples, v.size))
+    res = v[idx]
+    tail = (1 - conf_level) / 2
+    out = {"mean": tuple(np.quantile(res.mean(axis=1), [tail, 1 - tail]))}
+    for k, q in qs.items():
+        out[k] = tuple(np.quantile(np.quantile(res, q, axis=1), [tail, 1 - tail]))
+    return out
+
+
+def _asymptotic(v, qs, z, point):
+    n, s = v.size, np.sort(v)
+    out = {"mean": (point["mean"] - z * point["sd"] / np.sqrt(n),
+                    point["mean"] + z * point["sd"] / np.sqrt(n))}
+    for k, q in qs.items():
+        half = z * np.sqrt(n * q * (1 - q))
+        lo, hi = int(max(np.floor(n * q - half), 0)), int(min(np.ceil(n * q + half), n - 1))
+        out[k] = (s[lo], s[hi])
+    return out
+
+
+def _wilson(k, n, z):
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half

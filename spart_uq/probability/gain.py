@@ -1,0 +1,70 @@
+"""Spin gain G = L_tot(spinning) / L_tot(non-spinning twin) - 1 (MODEL.md, "Spin gain")."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .. import model
+from ..numerics import simulate
+
+TWIN_DRAGS = ("poncelet", "same_law")
+GAS_INPUTS = tuple(model.NOMINAL_GAS)  # k_gas, nu, alpha_crit of Eq. (7)
+
+
+def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_loss=0.05,
+              **simulate_options):
+    """Depth of a spinning SPART beside its non-spinning twin, pairwise on the same inputs.
+
+    The twin is the same SPART with omega0 = 0, k_rot = 0 and the entry speed it
+    would have without spin-up, V_ent / (1 - spinup_speed_loss) (common random
+    numbers: both runs see the same soil, friction and launch values).
+
+    Parameters
+    ----------
+    inputs : mapping or DataFrame -- as :func:`spart_uq.simulate`, plus the gas
+        inputs ``k_gas``, ``nu``, ``alpha_crit`` of Eq. (7) (used with thrust_loss).
+    twin_drag : {'poncelet', 'same_law'}, keyword-only
+        The twin's drag: F_V (spin 'none', as the paper's non-rotating case) or
+        Eq. (8) at omega = 0 (isolates the effect of omega alone).
+    thrust_loss : bool, keyword-only
+        Divide the spinning motor's I_sp by P0/P_rot of Eq. (7).
+    spinup_speed_loss : float, keyword-only
+        Share s of entry speed that spinning up costs, 0 <= s < 1 (paper: 5 %).
+    **simulate_options : spin, engine, v_opt, gravity -- for the spinning SPART;
+        the twin shares engine, v_opt and gravity.
+
+    Returns
+    -------
+    DataFrame (n, 12): ``L_spin``, ``L_twin`` [m], ``G`` [-], ``twin_status``, then
+    the columns of :func:`spart_uq.simulate` for the spinning SPART.  G is NaN
+    where either run has no depth.
+    """
+    if twin_drag not in TWIN_DRAGS:
+        raise ValueError(f"option 'twin_drag' must be one of {TWIN_DRAGS}; got {twin_drag!r}")
+    if not isinstance(thrust_loss, (bool, np.bool_)):
+        raise TypeError(f"option 'thrust_loss' must be True or False; got {thrust_loss!r}")
+    s = spinup_speed_loss
+    if isinstance(s, bool) or not isinstance(s, (int, float)) or not 0 <= s < 1:
+        raise ValueError(f"option 'spinup_speed_loss' must be a number in [0, 1); got {s!r}")
+    if isinstance(inputs, pd.DataFrame):
+        index = inputs.index
+        inputs = {c: inputs[c].to_numpy() for c in inputs.columns}
+    else:
+        index = None
+    gas = {k: inputs[k] for k in GAS_INPUTS if k in inputs}
+    spin_in = {k: v for k, v in inputs.items() if k not in GAS_INPUTS}
+    twin_in = dict(spin_in, omega0=0.0, k_rot=0.0,
+                   V_ent=np.asarray(spin_in.get("V_ent", model.NOMINAL["V_ent"]), float) / (1 - s))
+    if thrust_loss:
+        ratio = model.thrust_loss_ratio(**gas)
+        spin_in["I_sp"] = np.asarray(spin_in.get("I_sp", model.NOMINAL["I_sp"]), float) / ratio
+    twin_opts = dict(simulate_options, spin="none" if twin_drag == "poncelet" else "constant")
+    spinning = simulate(spin_in, **simulate_options)
+    twin = simulate(twin_in, **twin_opts)
+    L_spin, L_twin = spinning["L_tot"].to_numpy(), twin["L_tot"].to_numpy()
+    out = pd.DataFrame({"L_spin": L_spin, "L_twin": L_twin, "G": L_spin / L_twin - 1.0,
+                        "twin_status": twin["status"].to_numpy()})
+    out = pd.concat([out, spinning.reset_index(drop=True)], axis=1)
+    if index is not None:
+        out.index = index
+    return out

@@ -1,0 +1,352 @@
+"""Study files: TOML parsed and validated in full before any model run.
+
+Parsing (:func:`parse_study`, from a string) is split from reading
+(:func:`load_study`, from a path) so both can be tested.  Every problem is a
+:class:`StudyError` naming the file, the key and what is allowed.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import model
+from ..numerics import ENGINES, INPUTS, OUTPUTS, SPIN_LAWS
+from ..probability.distributions import Distribution, make_distribution
+from ..probability.gain import GAS_INPUTS, TWIN_DRAGS
+
+METHODS = ("table1", "sobol", "morris", "montecarlo")
+GAIN_OUTPUTS = ("G", "L_spin", "L_twin")
+ALLOWED_OUTPUTS = tuple(OUTPUTS) + GAIN_OUTPUTS
+ALL_INPUTS = INPUTS + GAS_INPUTS
+
+#: The paper's Table 1: row -> (M0 [kg], M_ch [kg], V_ent [m/s]).
+TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0, 304.2),
+               4: (345.0, 61.2, 340.5), 5: (178.0, 122.4, 484.5), 6: (101.0, 42.0, 0.0)}
+
+METHOD_DEFAULTS = {
+    "sobol": {"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
+              "convergence": True},
+    "morris": {"trajectories": 20, "levels": 4, "num_resamples": 1000, "conf_level": 0.95},
+    "montecarlo": {"N": 10000, "sampling": "random", "conf_level": 0.95},
+    "table1": {},
+}
+SECTIONS = {"study", "model", "gain", "scenario", "fixed", "inputs", "run", "variants",
+            *METHOD_DEFAULTS}
+
+
+class StudyError(ValueError):
+    """A study file that cannot be run; the message is one line for the user."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study.  ``scenarios`` is a list of fixed-input dicts (one per
+    Table 1 row of a sweep, else one)."""
+
+    name: str
+    method: str
+    seed: int
+    description: str
+    outputs: tuple
+    model: dict
+    gain: dict
+    scenarios: tuple
+    fixed: dict
+    inputs: dict          # name -> Distribution, in file order
+    settings: dict        # the method's table, defaults filled in
+    chunk_rows: int
+    variants: tuple = ()  # (name, model, gain) triples, the first being the study itself
+    source: str = field(default="", repr=False)
+    path: str = ""
+
+    @property
+    def names(self):
+        return list(self.inputs)
+
+    @property
+    def needs_gain(self):
+        return any(o in GAIN_OUTPUTS for o in self.outputs)
+
+    def fingerprint(self):
+        """SHA-256 of the study text and seed: what a resumed run must match."""
+        return hashlib.sha256(self.source.encode()).hexdigest()
+
+
+def load_study(path):
+    """Read and validate a study file; raises :class:`StudyError`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise StudyError(f"{p}: cannot read the study file ({e.strerror})") from None
+    return parse_study(text, path=str(p))
+
+
+def parse_study(text, *, path="<string>"):
+    """Parse and validate study TOML text; raises :class:`StudyError`."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise StudyError(f"{path}: not valid TOML: {e}") from None
+    try:
+        return _build(raw, text, path)
+    except (ValueError, TypeError) as e:
+        if isinstance(e, StudyError):
+            raise
+        raise StudyError(f"{path}: {e}") from None
+
+
+def _build(raw, text, path):
+    _keys(raw, SECTIONS, "")
+    st = _table(raw, "study")
+    _keys(st, {"name", "method", "seed", "description", "outputs"}, "study")
+    method = _choice(st, "method", METHODS, "study", None)
+    name = _string(st, "name", "study", Path(path).stem)
+    seed = _int(st, "seed", "study", 0, lo=0)
+    outputs = st.get("outputs", ["L_tot", "G"] if method != "table1" else [])
+    if not isinstance(outputs, list) or not all(isinstance(o, str) for o in outputs):
+        raise TypeError(f"study.outputs: must be a list of names; got {outputs!r}")
+    for o in outputs:
+        if o not in ALLOWED_OUTPUTS:
+            raise ValueError(f"study.outputs: unknown output {o!r}; allowed: "
+                             f"{', '.join(ALLOWED_OUTPUTS)}")
+    if method != "table1" and not outputs:
+        raise ValueError("study.outputs: name at least one output to analyse")
+    mdl = _model(_table(raw, "model"), "model")
+    gain = _gain(_table(raw, "gain"), "gain")
+    fixed = _fixed(_table(raw, "fixed"))
+    inputs = _inputs(_table(raw, "inputs"), fixed, method)
+    scenarios = _scenarios(_table(raw, "scenario"), fixed, inputs, method)
+    settings = _settings(raw, method)
+    run = _table(raw, "run")
+    _keys(run, {"chunk_rows"}, "run")
+    chunk_rows = _int(run, "chunk_rows", "run", 65536, lo=1)
+    variants = _variants(raw.get("variants", []), mdl, gain)
+    return Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
+                 tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, text, path)
+
+
+# -- sections ---------------------------------------------------------------
+
+def _model(t, where):
+    _keys(t, {"spin", "engine", "v_opt", "gravity"}, where)
+    out = {"spin": _choice(t, "spin", SPIN_LAWS, where, "constant"),
+           "engine": _choice(t, "engine", ENGINES, where, "matched"),
+           "gravity": _bool(t, "gravity", where, True)}
+    v = t.get("v_opt", "poncelet")
+    if isinstance(v, str):
+        if v not in ("poncelet", "numeric"):
+            raise ValueError(f"{where}.v_opt: must be 'poncelet', 'numeric' or a speed [m/s]; "
+                             f"got {v!r}")
+    elif isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        raise ValueError(f"{where}.v_opt: a speed must be a number > 0 m/s; got {v!r}")
+    out["v_opt"] = v
+    return out
+
+
+def _gain(t, where):
+    _keys(t, {"twin_drag", "thrust_loss", "spinup_speed_loss"}, where)
+    s = t.get("spinup_speed_loss", 0.05)
+    if isinstance(s, bool) or not isinstance(s, (int, float)) or not 0 <= s < 1:
+        raise ValueError(f"{where}.spinup_speed_loss: must be a number in [0, 1); got {s!r}")
+    return {"twin_drag": _choice(t, "twin_drag", TWIN_DRAGS, where, "poncelet"),
+            "thrust_loss": _bool(t, "thrust_loss", where, False), "spinup_speed_loss": float(s)}
+
+
+def _fixed(t):
+    out = {}
+    for k, v in t.items():
+        if k not in ALL_INPUTS:
+            raise ValueError(f"fixed.{k}: unknown input; allowed: {', '.join(ALL_INPUTS)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TypeError(f"fixed.{k}: must be a number; got {v!r}")
+        model._check_range(k, float(v))
+        out[k] = float(v)
+    return out
+
+
+def _inputs(t, fixed, method):
+    out = {}
+    for k, spec in t.items():
+        if k not in ALL_INPUTS:
+            raise ValueError(f"inputs.{k}: unknown input; allowed: {', '.join(ALL_INPUTS)}")
+        if k in fixed:
+            raise ValueError(f"inputs.{k}: also given in [fixed]; an input is fixed or uncertain")
+        d = make_distribution(f"inputs.{k}", spec)
+        _check_support(k, d)
+        if method == "morris" and not d.bounded:
+            raise ValueError(f"inputs.{k}: morris needs a bounded distribution (uniform, "
+                             f"triangular, truncnorm); got {d.name}")
+        out[k] = d
+    if method != "table1" and not out:
+        raise ValueError("inputs: name at least one uncertain input, e.g. [inputs.F0]")
+    if method == "table1" and out:
+        raise ValueError("inputs: method 'table1' is deterministic; remove [inputs]")
+    return out
+
+
+def _check_support(k, d: Distribution):
+    """The distribution's 1e-12 .. 1 - 1e-12 quantiles must lie in the input's range."""
+    lo, hi = d.ppf([0.0, 1.0])
+    for end, v in (("lowest", lo), ("highest", hi)):
+        try:
+            model._check_range(k, v)
+        except ValueError as e:
+            raise ValueError(f"inputs.{k}: {d.describe()} reaches {v:.4g} at its {end} "
+                             f"quantile, outside the range of {k}: {str(e).split(';')[0]}; "
+                             "use a truncated or narrower distribution") from None
+
+
+def _scenarios(t, fixed, inputs, method):
+    _keys(t, {"row", "rows", "M0", "M_ch", "V_ent"}, "scenario")
+    explicit = {k: t[k] for k in ("M0", "M_ch", "V_ent") if k in t}
+    if "row" in t and "rows" in t:
+        raise ValueError("scenario: give 'row' or 'rows', not both")
+    rows = [t["row"]] if "row" in t else t.get("rows", [1, 2, 3, 4, 5, 6] if method == "table1"
+                                                 else [])
+    if not isinstance(rows, list) or not all(isinstance(r, int) and not isinstance(r, bool)
+                                             for r in rows):
+        raise TypeError(f"scenario.rows: must be a list of Table 1 row numbers; got {rows!r}")
+    if len(rows) > 1 and method in ("sobol", "morris"):
+        raise ValueError(f"scenario.rows: method {method!r} takes one scenario; use 'row'")
+    for r in rows:
+        if r not in TABLE1_ROWS:
+            raise ValueError(f"scenario.row: {r} is not a Table 1 row; allowed: 1-6")
+    for k, v in explicit.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TypeError(f"scenario.{k}: must be a number; got {v!r}")
+        model._check_range(k, float(v))
+        if k in inputs:
+            raise ValueError(f"scenario.{k}: also an uncertain input")
+    base = [dict(zip(("M0", "M_ch", "V_ent"), TABLE1_ROWS[r]), row=r) for r in rows] or [{}]
+    scenarios = []
+    for b in base:
+        s = {**b, **{k: float(v) for k, v in explicit.items()}, **fixed}
+        for k in inputs:
+            s.pop(k, None)
+        _check_masses(s, inputs)
+        scenarios.append(s)
+    return scenarios
+
+
+def _check_masses(s, inputs):
+    """M_ch < M0 over the whole support of the inputs."""
+    def extreme(k, which):
+        if k in inputs:
+            return inputs[k].ppf([0.0, 1.0])[which]
+        return s.get(k, model.NOMINAL[k])
+    M_ch, M0 = extreme("M_ch", 1), extreme("M0", 0)
+    if not M_ch < M0:
+        raise ValueError(f"scenario: impossible, M_ch = {M_ch:g} kg is not below M0 = {M0:g} kg "
+                         "(the propellant is part of the mass)")
+
+
+def _settings(raw, method):
+    defaults = METHOD_DEFAULTS[method]
+    for other in METHOD_DEFAULTS:
+        if other != method and other in raw:
+            raise ValueError(f"{other}: section for method {other!r}, but study.method is "
+                             f"{method!r}")
+    t = _table(raw, method) if method in raw else {}
+    _keys(t, set(defaults), method)
+    out = dict(defaults)
+    for k, v in t.items():
+        want = type(defaults[k])
+        if want is bool:
+            out[k] = _bool(t, k, method, defaults[k])
+        elif want is int:
+            out[k] = _int(t, k, method, defaults[k], lo=1)
+        elif want is float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+                raise ValueError(f"{method}.{k}: must be a number in (0, 1); got {v!r}")
+            out[k] = float(v)
+        else:
+            out[k] = _choice(t, k, ("random", "lhs"), method, defaults[k])
+    if method == "sobol" and (out["N"] < 16 or out["N"] & (out["N"] - 1)):
+        raise ValueError(f"sobol.N: must be a power of two >= 16 (Sobol' sequence); "
+                         f"got {out['N']}")
+    if method == "morris" and (out["levels"] < 2 or out["levels"] % 2):
+        raise ValueError(f"morris.levels: must be an even number >= 2; got {out['levels']}")
+    if method == "morris" and out["trajectories"] < 2:
+        raise ValueError(f"morris.trajectories: must be >= 2; got {out['trajectories']}")
+    return out
+
+
+def _variants(raw, mdl, gain):
+    if not isinstance(raw, list):
+        raise TypeError("variants: must be an array of tables, [[variants]]")
+    out, seen = [("base", mdl, gain)], {"base"}
+    for i, v in enumerate(raw):
+        where = f"variants[{i}]"
+        if not isinstance(v, dict):
+            raise TypeError(f"{where}: must be a table")
+        _keys(v, {"name", "model", "gain"}, where)
+        name = _string(v, "name", where, None)
+        if name in seen:
+            raise ValueError(f"{where}.name: {name!r} is used twice")
+        seen.add(name)
+        m = _model({**mdl, **_table(v, "model", where)}, f"{where}.model")
+        g = _gain({**gain, **_table(v, "gain", where)}, f"{where}.gain")
+        out.append((name, m, g))
+    return tuple(out)
+
+
+# -- small checkers -----------------------------------------------------------
+
+def _keys(t, allowed, where):
+    for k in t:
+        if k not in allowed:
+            at = f"{where}.{k}" if where else k
+            raise ValueError(f"{at}: unknown key; allowed: {', '.join(sorted(allowed))}")
+
+
+def _table(raw, key, where=""):
+    t = raw.get(key, {})
+    if not isinstance(t, dict):
+        raise TypeError(f"{where + '.' if where else ''}{key}: must be a table [{key}]")
+    return t
+
+
+def _choice(t, key, allowed, where, default):
+    v = t.get(key, default)
+    if v not in allowed:
+        raise ValueError(f"{where}.{key}: must be one of {', '.join(map(str, allowed))}; "
+                         f"got {v!r}")
+    return v
+
+
+def _bool(t, key, where, default):
+    v = t.get(key, default)
+    if not isinstance(v, bool):
+        raise TypeError(f"{where}.{key}: must be true or false; got {v!r}")
+    return v
+
+
+def _int(t, key, where, default, lo=None):
+    v = t.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"{where}.{key}: must be an integer; got {v!r}")
+    if lo is not None and v < lo:
+        raise ValueError(f"{where}.{key}: must be >= {lo}; got {v}")
+    return v
+
+
+def _string(t, key, where, default):
+    v = t.get(key, default)
+    if not isinstance(v, str) or not v or not all(c.isalnum() or c in "-_." for c in v):
+        raise ValueError(f"{where}.{key}: must be a non-empty name of letters, digits, '-', "
+                         f"'_' or '.'; got {v!r}")
+    return v
+
+
+def canonical(study):
+    """A JSON-able description of a study, for reports and fingerprints."""
+    return json.loads(json.dumps({
+        "name": study.name, "method": study.method, "seed": study.seed,
+        "outputs": study.outputs, "model": study.model, "gain": study.gain,
+        "scenarios": study.scenarios, "inputs": {k: d.describe() for k, d in study.inputs.items()},
+        "settings": study.settings}, default=str))
+

@@ -1,0 +1,79 @@
+"""Turning design rows into model runs: the picklable chunk task of a study."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .. import model
+from ..numerics import simulate
+from ..probability.gain import spin_gain
+from ..probability.sampling import random_rows
+
+
+@dataclass(frozen=True)
+class Evaluator:
+    """Everything a worker needs to compute rows of one study variant.
+
+    ``design`` is the (n_design, d) unit design, or None for plain Monte Carlo,
+    whose rows are drawn on demand (:func:`~spart_uq.probability.sampling.random_rows`).
+    Run j uses scenario j // n_design and design row j % n_design.
+    """
+
+    names: tuple
+    dists: tuple
+    scenarios: tuple
+    model: dict
+    gain: dict
+    needs_gain: bool
+    seed: int
+    design: np.ndarray | None
+    n_design: int
+    chunk_rows: int
+
+    @property
+    def n_runs(self):
+        return self.n_design * len(self.scenarios)
+
+    @property
+    def n_chunks(self):
+        return -(-self.n_runs // self.chunk_rows)
+
+    def unit_rows(self, start, stop):
+        if self.design is not None:
+            return self.design[start:stop]
+        return random_rows(len(self.names), start, stop, seed=self.seed)
+
+    def __call__(self, i):
+        """Chunk i: a DataFrame with run, scenario, u_<input>, <input> and every output."""
+        start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
+        runs = np.arange(start, stop)
+        parts = []
+        for s_idx in np.unique(runs // self.n_design):
+            sel = runs[runs // self.n_design == s_idx]
+            u = self.unit_rows(sel[0] % self.n_design, sel[-1] % self.n_design + 1)
+            parts.append(self._evaluate(int(s_idx), sel, u))
+        return pd.concat(parts, ignore_index=True)
+
+    def _evaluate(self, s_idx, runs, u):
+        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
+        values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
+        inputs = {**scen, **values}
+        if self.needs_gain:
+            res = spin_gain(inputs, **self.gain, **self.model)
+        else:
+            res = simulate({k: v for k, v in inputs.items()
+                            if k not in ("k_gas", "nu", "alpha_crit")}, **self.model)
+        head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
+        head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})
+        head.update(values)
+        for k in ("M0", "M_ch", "V_ent"):
+            if k not in values:
+                head[k] = np.full(runs.size, scen.get(k, model.NOMINAL[k]))
+        frame = pd.DataFrame(head)
+        res = res.reset_index(drop=True)
+        for col in ("status", "twin_status"):
+            if col in res:
+                res[col] = res[col].astype(str)
+        return pd.concat([frame, res], axis=1)

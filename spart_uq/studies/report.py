@@ -1,0 +1,226 @@
+"""The report layer: figures saved as PNG and report.md, from a StudyResult."""
+from __future__ import annotations
+
+import platform
+import sys
+from importlib import metadata
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from . import figures as fg  # noqa: E402
+from .config import canonical  # noqa: E402
+from .table1 import PAPER, TOLERANCE  # noqa: E402
+
+PACKAGES = ("spart_uq", "numpy", "scipy", "SALib", "pandas", "seaborn", "joblib", "pyarrow")
+
+
+def md_table(df, floatfmt="{:.4g}"):
+    """A pandas DataFrame as a GitHub markdown table."""
+    def cell(v):
+        if isinstance(v, (float, np.floating)):
+            return "" if np.isnan(v) else floatfmt.format(v)
+        return str(v)
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|" + "|".join("---" for _ in df.columns) + "|"
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+class _Figures:
+    """Collects (file, sentence) pairs while saving each figure once."""
+
+    def __init__(self, out_dir):
+        self.out_dir, self.items = out_dir, []
+
+    def add(self, name, sentence, draw, *args, **kw):
+        fig, ax = plt.subplots(figsize=kw.pop("size", (7, 4.5)))
+        try:
+            draw(*args, ax=ax, **kw)
+            fg.save_figure(ax, self.out_dir / name)
+            self.items.append((name, sentence))
+        finally:
+            plt.close(fig)
+
+    def markdown(self):
+        return "\n\n".join(f"![{n}]({n})\n\n{s}" for n, s in self.items)
+
+
+def write_report(result):
+    """Figures and report.md in result.out_dir; returns the report's path."""
+    study, out = result.study, result.out_dir
+    figs = _Figures(out)
+    parts = [f"# Study `{study.name}` ({study.method})", study.description or "", _settings(result)]
+    if study.method == "table1":
+        parts += _table1_section(result, figs)
+    else:
+        parts += _uq_sections(result, figs)
+    parts += ["## Figures", figs.markdown(), _environment(result)]
+    path = out / "report.md"
+    path.write_text("\n\n".join(p for p in parts if p) + "\n", encoding="utf-8")
+    return path
+
+
+def _settings(result):
+    s = result.study
+    c = canonical(s)
+    lines = ["## What was run", f"- study file: `{s.path}` (copied to `study.toml`)",
+             f"- method: **{s.method}** {c['settings']}", f"- root seed: **{s.seed}**",
+             f"- model options: {s.model}"]
+    if s.method != "table1":
+        lines += [f"- spin-gain twin: {s.gain} (twin: omega0 = 0, k_rot = 0, "
+                  f"V_ent / (1 - {s.gain['spinup_speed_loss']}))",
+                  f"- outputs analysed: {', '.join(s.outputs)}",
+                  "- uncertain inputs: " + "; ".join(f"`{k}` ~ {d.describe()}"
+                                                    for k, d in s.inputs.items()),
+                  f"- fixed: {s.fixed or 'paper nominal values'}",
+                  f"- scenarios: {[dict(x) for x in s.scenarios]}"]
+        for name, st in result.runs.items():
+            lines.append(f"- runs ({name}): {st.n_chunks} chunks, {len(st.computed)} computed, "
+                         f"{st.reused} reused from disk, backend {st.backend or '-'}, "
+                         f"jobs {st.jobs}")
+    return "\n".join(lines)
+
+
+def _table1_section(result, figs):
+    t = result.tables["table1"]
+    checked = t[t.kind == "check"]
+    worst = checked.loc[checked.rel_dev.abs().idxmax()]
+    text = [
+        "## Table 1: paper against model",
+        f"Cells marked `check` must be within {TOLERANCE:.0%} of the paper: "
+        f"{int(checked.within_tol.sum())} of {len(checked)} are; the largest deviation is "
+        f"{worst.rel_dev:+.1%} ({worst.quantity}, row {worst.row}).  `misprint`: row 4's "
+        "L_in = 6.4 m breaks the trend of its column (the model gives about 64 m).  "
+        "`reported`: L_v0 and row 6, compared but not required to match (see the docs).",
+        md_table(t.drop(columns=["M0", "M_ch", "V_ent"]).assign(
+            rel_dev=lambda d: (100 * d.rel_dev).round(2)).rename(
+            columns={"rel_dev": "rel_dev [%]"}))]
+    runs = result.tables["table1_runs"]
+    runs = runs[runs.row <= 5]  # row 6 (no launch speed, M0 = 101 kg) is off the curves
+    band = _deterministic_band(runs)
+    paper = _paper_points(runs.row)
+    figs.add("fig1.png", "Fig. 1 of the paper: entry speed (left) and the inertia-only depth "
+             "L_in (right) against the propellant mass (rows 1-5), model lines and paper points; row "
+             "4's misprinted L_in = 6.4 m stands out.",
+             fg.plot_fig1, band, paper=paper)
+    figs.add("fig2.png", "Fig. 2 of the paper: total depth L_tot against the propellant mass, "
+             "model line and paper points.", fg.plot_band, band,
+             paper=paper[paper.output == "L_tot"], output="L_tot")
+    figs.add("table1_deviation.png", f"Relative deviation of every cell from the paper, with "
+             f"the ±{TOLERANCE:.0%} band shaded.", fg.plot_table1, t)
+    return text
+
+
+def _paper_points(rows):
+    """The paper's V_ent, L_in and L_tot per M_ch for Table 1 ``rows`` (long format)."""
+    from .config import TABLE1_ROWS
+    out = []
+    for r in rows:
+        M0, M_ch, V_ent = TABLE1_ROWS[int(r)]
+        out += [(M_ch, "V_ent", V_ent), (M_ch, "L_in", PAPER.loc[r, "L_in"]),
+                (M_ch, "L_tot", PAPER.loc[r, "L_tot"])]
+    return pd.DataFrame(out, columns=["M_ch", "output", "value"])
+
+
+def _deterministic_band(runs):
+    rows = []
+    for _, r in runs.iterrows():
+        for o in ("V_ent", "L_in", "L_tot"):
+            v = r[o] if o in r else np.nan
+            rows.append((r["M_ch"], o, v, v, v))
+    return pd.DataFrame(rows, columns=["M_ch", "output", "q05", "q50", "q95"])
+
+
+def _uq_sections(result, figs):
+    s, tables = result.study, result.tables
+    text = ["## Summary statistics", md_table(tables["summary"])]
+    if len(result.variants) > 1:
+        text += ["## How the 8-10 % claim depends on the modelling choices", _variants(result)]
+    if "indices" in tables:
+        text += ["## Sensitivity indices", md_table(tables["indices"])]
+    text += ["## Run status", md_table(tables["status_counts"])]
+    sample = result.sample
+    if s.needs_gain and sample is not None:
+        figs.add("depth_distributions.png", "Distribution of the total depth of the spinning "
+                 "SPART and of its non-spinning twin over the sampled inputs.",
+                 fg.plot_depth_distributions, sample)
+        figs.add("gain_ecdf.png", "Empirical CDF of the spin gain G; the paper's 8-10 % band is "
+                 "shaded.", fg.plot_gain_ecdf, sample)
+    ind = tables.get("indices")
+    for o in s.outputs:
+        if s.method == "sobol":
+            figs.add(f"sobol_{o}.png", f"First-order (S1) and total (ST) Sobol' indices of {o} "
+                     "with their confidence intervals.", fg.plot_sobol_indices, ind, o)
+            if s.settings["second_order"]:
+                figs.add(f"s2_{o}.png", f"Second-order Sobol' indices of {o}: the interaction "
+                         "of each pair of inputs.", fg.plot_s2_heatmap, ind, o, size=(6, 5))
+            if "convergence" in tables:
+                figs.add(f"convergence_{o}.png", f"Convergence of the Sobol' indices of {o} as "
+                         "the number of base samples N grows.", fg.plot_convergence,
+                         tables["convergence"], o)
+        elif s.method == "morris":
+            figs.add(f"morris_{o}.png", f"Morris screening of {o}: mean absolute elementary "
+                     "effect mu* against its spread sigma.", fg.plot_morris, ind, o)
+    top = _top_two(result)
+    if s.needs_gain and sample is not None and top:
+        figs.add("gain_vs_inputs.png", f"Spin gain against its two most influential inputs, "
+                 f"{top[0]} and {top[1]}.", fg.plot_gain_vs_inputs, sample, top[0], top[1])
+    if "band" in tables:
+        b = tables["band"]
+        paper = _paper_points(sorted({sc["row"] for sc in s.scenarios if sc.get("row")}))
+        figs.add("fig1_band.png", "Fig. 1 as bands: 5-95 % range and median of V_ent and of "
+                 "L_in over M_ch, the paper's points on top.", fg.plot_fig1, b, paper=paper)
+        figs.add("fig2_band.png", "Fig. 2 as a band: 5-95 % range and median of L_tot over "
+                 "M_ch, the paper's points on top.", fg.plot_band, b,
+                 paper=paper[paper.output == "L_tot"], output="L_tot")
+        text += ["## Bands over M_ch", md_table(b)]
+    return text
+
+
+def _top_two(result):
+    s, ind = result.study, result.tables.get("indices")
+    if ind is not None and "G" in s.outputs:
+        key = "ST" if s.method == "sobol" else "mu_star"
+        sel = ind[(ind.output == "G") & (ind["index"] == key)].sort_values("value")
+        return list(sel.parameter.iloc[::-1][:2]) if len(sel) >= 2 else None
+    names = s.names
+    if result.sample is None or len(names) < 2 or "G" not in result.sample:
+        return None
+    corr = result.sample[names].corrwith(result.sample["G"], method="spearman").abs()
+    return list(corr.sort_values(ascending=False).index[:2])
+
+
+def _variants(result):
+    rows = []
+    for name, mdl, gain, summary in result.variants:
+        g = summary[summary.output == "G"].set_index("statistic")["value"] \
+            if "G" in set(summary.output) else None
+        if g is None:
+            continue
+        rows.append((name, mdl["spin"], gain["twin_drag"], gain["thrust_loss"],
+                     100 * g["mean"], 100 * g["q05"], 100 * g["q95"],
+                     g["P(8%<=G<=10%)"], g["P(G<0)"]))
+    df = pd.DataFrame(rows, columns=["variant", "spin", "twin_drag", "thrust_loss",
+                                     "mean G [%]", "G q05 [%]", "G q95 [%]", "P(8-10 %)",
+                                     "P(G<0)"])
+    df.to_csv(result.out_dir / "variants.csv", index=False)
+    result.tables["variants"] = df
+    return ("Each variant is the same Sobol' design under other modelling choices; G is the "
+            "pairwise gain over the non-spinning twin.\n\n" + md_table(df))
+
+
+def _environment(result):
+    vers = []
+    for p in PACKAGES:
+        try:
+            vers.append(f"{p} {metadata.version(p)}")
+        except metadata.PackageNotFoundError:
+            vers.append(f"{p} (not installed)")
+    times = ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items())
+    return "\n".join(["## Environment", f"- Python {sys.version.split()[0]} on "
+                      f"{platform.platform()}", "- " + ", ".join(vers), f"- timings: {times}"])

@@ -1,0 +1,219 @@
+"""run_study: a study file in, a folder of tables, figures and a report out."""
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..probability import analysis
+from ..probability.sampling import lhs_design, morris_design, sobol_design
+from ..runner import ExecutionError, iter_chunks, read_chunks, run_chunks
+from .config import Study, load_study
+from .evaluate import Evaluator
+
+DEFAULT_ROOT = Path("outputs")
+FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
+
+
+@dataclass
+class StudyResult:
+    """What a run produced: the output folder, its tables and the report path."""
+
+    study: Study
+    out_dir: Path
+    tables: dict = field(default_factory=dict)
+    report: Path | None = None
+    timings: dict = field(default_factory=dict)
+    runs: dict = field(default_factory=dict)
+    variants: list = field(default_factory=list)   # (name, model, gain, summary table)
+    sample: pd.DataFrame | None = None             # up to FIGURE_ROWS runs, for figures
+
+
+def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fresh=False,
+              chunk_rows=None, progress=True):
+    """Run a study file end to end (the ``spart-uq run`` command, as one call).
+
+    Parameters
+    ----------
+    path : str or Path -- the TOML study file (validated before anything runs).
+    out : str or Path, optional -- output folder; default ``outputs/<study name>``.
+    jobs : int, optional -- worker processes (default: all cores).
+    backend : {'loky', 'dask'} -- joblib's process pool or a dask.distributed cluster.
+    scheduler : str, optional -- address of a running dask scheduler.
+    fresh : bool -- discard chunks of an earlier run in ``out`` and start over.
+    chunk_rows : int, optional -- model runs per chunk (overrides the file's [run]).
+    progress : bool -- show progress bars on stderr.
+
+    Returns
+    -------
+    StudyResult with tables (DataFrames by name: indices, summary, ...) and the report.
+    """
+    study = load_study(path)
+    if chunk_rows is not None:
+        if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
+            raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
+        study = _replace(study, chunk_rows=chunk_rows)
+    out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
+    _prepare(out_dir, path)
+    result = StudyResult(study, out_dir)
+    t0 = time.perf_counter()
+    if study.method == "table1":
+        from .table1 import run_table1
+        run_table1(study, result)
+    else:
+        opts = dict(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
+                    progress=progress)
+        for k, (name, mdl, gain) in enumerate(study.variants):
+            folder = out_dir if k == 0 else out_dir / "variants" / name
+            _run_variant(study, name, mdl, gain, folder, result, opts)
+    result.timings["total [s]"] = time.perf_counter() - t0
+    from .report import write_report
+    result.report = write_report(result)
+    return result
+
+
+def _replace(study, **kw):
+    from dataclasses import replace
+    return replace(study, **kw)
+
+
+def _prepare(out_dir, path):
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, out_dir / "study.toml")
+    except OSError as e:
+        raise ExecutionError(f"cannot write to the output folder {out_dir}: "
+                             f"{e.strerror or e}") from None
+
+
+def design_for(study):
+    """The unit design of a study (None for streamed plain Monte Carlo)."""
+    s, names = study.settings, study.names
+    if study.method == "sobol":
+        return sobol_design(names, s["N"], second_order=s["second_order"], seed=study.seed)
+    if study.method == "morris":
+        return morris_design(names, s["trajectories"], levels=s["levels"], seed=study.seed)
+    if s["sampling"] == "lhs":
+        return lhs_design(len(names), s["N"], seed=study.seed)
+    return None
+
+
+def _run_variant(study, name, mdl, gain, folder, result, opts):
+    design = design_for(study)
+    n_design = design.shape[0] if design is not None else study.settings["N"]
+    ev = Evaluator(tuple(study.names), tuple(study.inputs.values()), study.scenarios, mdl, gain,
+                   study.needs_gain, study.seed, design, n_design, study.chunk_rows)
+    fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "seed": study.seed,
+                   "n_runs": ev.n_runs, "chunk_rows": ev.chunk_rows}
+    t = time.perf_counter()
+    stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
+                       rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}", **opts)
+    result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
+    result.runs[name] = stats
+    t = time.perf_counter()
+    write_samples(folder, ev.n_chunks)
+    tables = analyse(study, folder, ev)
+    result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
+    for key, df in tables.items():
+        _write_csv(df, folder / f"{key}.csv")
+        result.tables[key if name == "base" else f"{name}/{key}"] = df
+    result.variants.append((name, mdl, gain, tables["summary"]))
+    if name == "base":
+        result.sample = figure_sample(folder, ev.n_chunks)
+
+
+def _write_csv(df, path):
+    try:
+        df.to_csv(path, index=False)
+    except OSError as e:
+        raise ExecutionError(f"cannot write {path}: {e.strerror or e}") from None
+
+
+def write_samples(folder, n_chunks):
+    """samples.parquet from the chunks, streamed one chunk at a time."""
+    path, tmp = folder / "samples.parquet", folder / "samples.parquet.tmp"
+    writer = None
+    try:
+        for df in iter_chunks(folder, n_chunks, verify=False):
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table)
+        if writer is not None:
+            writer.close()
+            writer = None
+            tmp.replace(path)
+    except OSError as e:
+        raise ExecutionError(f"cannot write {path}: {e.strerror or e}") from None
+    finally:
+        if writer is not None:
+            writer.close()
+
+
+def analyse(study, folder, ev):
+    """Indices (sobol, morris), convergence, summary and band tables of one variant."""
+    s, names, out = study.settings, study.names, {}
+    band_cols = {"V_ent", "L_in", "L_tot"} | ({"G", "L_twin"} if study.needs_gain else set())
+    cols = (set(study.outputs) | {"status", "scenario", "M_ch"}
+            | (band_cols if len(study.scenarios) > 1 else set())
+            | ({f"u_{n}" for n in names} if study.method == "morris" else set()))
+    data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
+    seed = study.seed
+    if study.method == "sobol":
+        idx, conv = [], []
+        for o in study.outputs:
+            Y = data[o].to_numpy()
+            kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
+                      seed=seed)
+            idx.append(analysis.sobol_indices(names, Y, num_resamples=s["num_resamples"], **kw))
+            if s["convergence"]:
+                conv.append(analysis.sobol_convergence(names, Y, n_base=s["N"], **kw))
+        out["indices"] = pd.concat(idx, ignore_index=True)
+        if conv:
+            out["convergence"] = pd.concat(conv, ignore_index=True)
+    elif study.method == "morris":
+        X = data[[f"u_{n}" for n in names]].to_numpy()
+        out["indices"] = pd.concat(
+            [analysis.morris_indices(names, X, data[o].to_numpy(), output=o, levels=s["levels"],
+                                     num_resamples=s["num_resamples"],
+                                     conf_level=s["conf_level"], seed=seed)
+             for o in study.outputs], ignore_index=True)
+    out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
+                                                   conf_level=s.get("conf_level", 0.95),
+                                                   seed=seed) for o in study.outputs],
+                               ignore_index=True)
+    if len(study.scenarios) > 1:
+        out["band"] = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
+                                        if o in data])
+    out["status_counts"] = data["status"].value_counts().rename_axis("status").reset_index()
+    return out
+
+
+def figure_sample(folder, n_chunks, max_rows=FIGURE_ROWS):
+    """The first ``max_rows`` runs (all columns), for the figures."""
+    parts, n = [], 0
+    for df in iter_chunks(folder, n_chunks, verify=False):
+        parts.append(df)
+        n += len(df)
+        if n >= max_rows:
+            break
+    return pd.concat(parts, ignore_index=True).iloc[:max_rows]
+
+
+def band_table(data, outputs):
+    """5/50/95 % quantiles of each output per M_ch (one scenario per Table 1 row)."""
+    rows = []
+    for (scen, m_ch), g in data.groupby(["scenario", "M_ch"], sort=True):
+        for o in outputs:
+            v = g[o].to_numpy(float)
+            v = v[np.isfinite(v)]
+            if v.size:
+                q = np.quantile(v, [0.05, 0.5, 0.95])
+                rows.append((int(scen), float(m_ch), o, *q))
+    return pd.DataFrame(rows, columns=["scenario", "M_ch", "output", "q05", "q50", "q95"])

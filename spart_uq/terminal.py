@@ -1,0 +1,66 @@
+"""Layer 6 -- the ``spart-uq`` command line.
+
+    spart-uq run STUDY.toml [--out DIR] [--jobs N] [--backend loky|dask]
+                            [--scheduler ADDRESS] [--chunk-rows N] [--fresh] [--quiet]
+    spart-uq check STUDY.toml
+
+Bad input (a study file, an option, an output folder) prints one line and
+exits with status 2; nothing already computed is removed.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .runner import BACKENDS, ExecutionError
+from .studies import StudyError, load_study, run_study
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="spart-uq", description="Uncertainty studies of SPART "
+                                "penetration depth and spin gain.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a study file")
+    r.add_argument("study", help="TOML study file (see studies/)")
+    r.add_argument("--out", help="output folder (default outputs/<study name>)")
+    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    r.add_argument("--backend", choices=BACKENDS, default="loky",
+                   help="loky: processes on this machine; dask: a dask.distributed cluster")
+    r.add_argument("--scheduler", help="address of a running dask scheduler, e.g. "
+                   "tcp://10.0.0.5:8786 (default: start a LocalCluster)")
+    r.add_argument("--chunk-rows", type=int, default=None, help="model runs per chunk")
+    r.add_argument("--fresh", action="store_true", help="discard earlier chunks in the folder")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    c = sub.add_parser("check", help="validate a study file without running it")
+    c.add_argument("study")
+    return p
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "check":
+            s = load_study(args.study)
+            print(f"{args.study}: ok ({s.method}, {len(s.inputs)} uncertain inputs, "
+                  f"{len(s.variants)} variant(s))")
+            return 0
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs: must be >= 1; got {args.jobs}")
+        if args.scheduler and args.backend != "dask":
+            raise ValueError("--scheduler: needs --backend dask")
+        res = run_study(args.study, out=args.out, jobs=args.jobs, backend=args.backend,
+                        scheduler=args.scheduler, fresh=args.fresh, chunk_rows=args.chunk_rows,
+                        progress=not args.quiet)
+    except (StudyError, ExecutionError, ValueError, TypeError) as e:
+        print(f"spart-uq: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("spart-uq: interrupted; finished chunks are kept, run again to resume",
+              file=sys.stderr)
+        return 130
+    print(f"report: {res.report}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
