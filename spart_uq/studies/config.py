@@ -21,6 +21,9 @@ METHODS = ("table1", "sobol", "morris", "montecarlo")
 GAIN_OUTPUTS = ("G", "L_spin", "L_twin")
 ALLOWED_OUTPUTS = tuple(OUTPUTS) + GAIN_OUTPUTS
 ALL_INPUTS = INPUTS + GAS_INPUTS
+#: Models a study can evaluate: the SPART, or Ishigami's test function
+#: (a = 7, b = 0.1) to validate the whole pipeline against analytical indices.
+TEST_MODELS = {"spart": (ALL_INPUTS, ALLOWED_OUTPUTS), "ishigami": (("x1", "x2", "x3"), ("Y",))}
 
 #: The paper's Table 1: row -> (M0 [kg], M_ch [kg], V_ent [m/s]).
 TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0, 304.2),
@@ -59,6 +62,7 @@ class Study:
     settings: dict        # the method's table, defaults filled in
     chunk_rows: int
     variants: tuple = ()  # (name, model, gain) triples, the first being the study itself
+    test_model: str = "spart"  # or 'ishigami' (see TEST_MODELS)
     source: str = field(default="", repr=False)
     path: str = ""
 
@@ -68,7 +72,7 @@ class Study:
 
     @property
     def needs_gain(self):
-        return any(o in GAIN_OUTPUTS for o in self.outputs)
+        return self.test_model == "spart" and any(o in GAIN_OUTPUTS for o in self.outputs)
 
     def fingerprint(self):
         """SHA-256 of the study text and seed: what a resumed run must match."""
@@ -102,31 +106,40 @@ def parse_study(text, *, path="<string>"):
 def _build(raw, text, path):
     _keys(raw, SECTIONS, "")
     st = _table(raw, "study")
-    _keys(st, {"name", "method", "seed", "description", "outputs"}, "study")
+    _keys(st, {"name", "method", "seed", "description", "outputs", "model"}, "study")
     method = _choice(st, "method", METHODS, "study", None)
+    test_model = _choice(st, "model", tuple(TEST_MODELS), "study", "spart")
+    allowed_in, allowed_out = TEST_MODELS[test_model]
     name = _string(st, "name", "study", Path(path).stem)
     seed = _int(st, "seed", "study", 0, lo=0)
     outputs = st.get("outputs", ["L_tot", "G"] if method != "table1" else [])
     if not isinstance(outputs, list) or not all(isinstance(o, str) for o in outputs):
         raise TypeError(f"study.outputs: must be a list of names; got {outputs!r}")
     for o in outputs:
-        if o not in ALLOWED_OUTPUTS:
+        if o not in allowed_out:
             raise ValueError(f"study.outputs: unknown output {o!r}; allowed: "
-                             f"{', '.join(ALLOWED_OUTPUTS)}")
+                             f"{', '.join(allowed_out)}")
     if method != "table1" and not outputs:
         raise ValueError("study.outputs: name at least one output to analyse")
     mdl = _model(_table(raw, "model"), "model")
     gain = _gain(_table(raw, "gain"), "gain")
     fixed = _fixed(_table(raw, "fixed"))
-    inputs = _inputs(_table(raw, "inputs"), fixed, method)
-    scenarios = _scenarios(_table(raw, "scenario"), fixed, inputs, method)
+    inputs = _inputs(_table(raw, "inputs"), fixed, method, allowed_in)
+    if test_model != "spart":
+        if raw.get("scenario") or fixed or method == "table1":
+            raise ValueError(f"study.model: {test_model!r} takes no [scenario], [fixed] or "
+                             "method 'table1'")
+        scenarios = [{}]
+    else:
+        scenarios = _scenarios(_table(raw, "scenario"), fixed, inputs, method)
     settings = _settings(raw, method)
     run = _table(raw, "run")
     _keys(run, {"chunk_rows"}, "run")
     chunk_rows = _int(run, "chunk_rows", "run", 65536, lo=1)
     variants = _variants(raw.get("variants", []), mdl, gain)
     return Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
-                 tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, text, path)
+                 tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
+                 text, path)
 
 
 # -- sections ---------------------------------------------------------------
@@ -168,15 +181,16 @@ def _fixed(t):
     return out
 
 
-def _inputs(t, fixed, method):
+def _inputs(t, fixed, method, allowed=ALL_INPUTS):
     out = {}
     for k, spec in t.items():
-        if k not in ALL_INPUTS:
-            raise ValueError(f"inputs.{k}: unknown input; allowed: {', '.join(ALL_INPUTS)}")
+        if k not in allowed:
+            raise ValueError(f"inputs.{k}: unknown input; allowed: {', '.join(allowed)}")
         if k in fixed:
             raise ValueError(f"inputs.{k}: also given in [fixed]; an input is fixed or uncertain")
         d = make_distribution(f"inputs.{k}", spec)
-        _check_support(k, d)
+        if k in model.BOUNDS:
+            _check_support(k, d)
         if method == "morris" and not d.bounded:
             raise ValueError(f"inputs.{k}: morris needs a bounded distribution (uniform, "
                              f"triangular, truncnorm); got {d.name}")

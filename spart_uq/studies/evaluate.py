@@ -31,6 +31,7 @@ class Evaluator:
     design: np.ndarray | None
     n_design: int
     chunk_rows: int
+    test_model: str = "spart"
 
     @property
     def n_runs(self):
@@ -60,7 +61,9 @@ class Evaluator:
         scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
         values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
         inputs = {**scen, **values}
-        if self.needs_gain:
+        if self.test_model == "ishigami":
+            res = ishigami(values)
+        elif self.needs_gain:
             res = spin_gain(inputs, **self.gain, **self.model)
         else:
             res = simulate({k: v for k, v in inputs.items()
@@ -77,3 +80,10 @@ class Evaluator:
             if col in res:
                 res[col] = res[col].astype(str)
         return pd.concat([frame, res], axis=1)
+
+
+def ishigami(values, a=7.0, b=0.1):
+    """Ishigami's function Y = sin x1 + a sin^2 x2 + b x3^4 sin x1, as a model table."""
+    x1, x2, x3 = values["x1"], values["x2"], values["x3"]
+    y = np.sin(x1) + a * np.sin(x2) ** 2 + b * x3 ** 4 * np.sin(x1)
+    return pd.DataFrame({"Y": y, "status": "ok"})

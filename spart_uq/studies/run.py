@@ -108,7 +108,8 @@ def _run_variant(study, name, mdl, gain, folder, result, opts):
     design = design_for(study)
     n_design = design.shape[0] if design is not None else study.settings["N"]
     ev = Evaluator(tuple(study.names), tuple(study.inputs.values()), study.scenarios, mdl, gain,
-                   study.needs_gain, study.seed, design, n_design, study.chunk_rows)
+                   study.needs_gain, study.seed, design, n_design, study.chunk_rows,
+                   study.test_model)
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "seed": study.seed,
                    "n_runs": ev.n_runs, "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
