@@ -13,4 +13,15 @@ Layers, each importing only those above it in this list:
 from .numerics import simulate
 
 __version__ = "0.1.0"
-__all__ = ["simulate"]
+__all__ = ["simulate", "spin_gain", "run_study", "load_study"]
+
+
+def __getattr__(name):
+    # The upper layers load on first use, so `import spart_uq` stays light.
+    if name == "spin_gain":
+        from .probability import spin_gain
+        return spin_gain
+    if name in ("run_study", "load_study"):
+        from . import studies
+        return getattr(studies, name)
+    raise AttributeError(f"module 'spart_uq' has no attribute {name!r}")

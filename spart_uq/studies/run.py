@@ -14,6 +14,7 @@ import pyarrow.parquet as pq
 from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
 from ..runner import ExecutionError, iter_chunks, read_chunks, run_chunks
+from ..runner.store import parquet_options
 from .config import Study, load_study
 from .evaluate import Evaluator
 
@@ -144,7 +145,7 @@ def write_samples(folder, n_chunks):
         for df in iter_chunks(folder, n_chunks, verify=False):
             table = pa.Table.from_pandas(df, preserve_index=False)
             if writer is None:
-                writer = pq.ParquetWriter(tmp, table.schema)
+                writer = pq.ParquetWriter(tmp, table.schema, **parquet_options(table.schema))
             writer.write_table(table)
         if writer is not None:
             writer.close()

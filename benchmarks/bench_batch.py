@@ -1,0 +1,99 @@
+"""Batch execution benchmark: runs per second on 1 and 2 workers, peak memory at 10^7 runs.
+
+    python benchmarks/bench_batch.py            # 10^7 runs (several minutes)
+    python benchmarks/bench_batch.py --n 1000000
+
+Each configuration runs `spart-uq run` on a plain Monte Carlo study of spin gain
+(Table 1 row 2, six uncertain coefficients: studies/mc_scale.toml with N set by
+--n) in its own subprocess, into its own folder, while a monitor thread samples
+the resident memory of the whole process tree (the CLI and its workers) every
+0.1 s.  Printed: wall time, model runs per second, the 2-worker speed-up, peak
+memory, and whether the two runs' summary.csv and samples.parquet are identical.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import psutil
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tree_rss(proc):
+    try:
+        procs = [proc] + proc.children(recursive=True)
+    except psutil.NoSuchProcess:
+        return 0
+    total = 0
+    for p in procs:
+        try:
+            total += p.memory_info().rss
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def run(study, out, jobs):
+    cmd = [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--out", str(out),
+           "--jobs", str(jobs), "--quiet"]
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, cwd=ROOT)
+    ps, peak, done = psutil.Process(p.pid), [0], threading.Event()
+
+    def watch():
+        while not done.is_set():
+            peak[0] = max(peak[0], tree_rss(ps))
+            time.sleep(0.1)
+
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    rc = p.wait()
+    done.set()
+    th.join()
+    if rc:
+        raise SystemExit(f"run with --jobs {jobs} failed (exit {rc})")
+    wall = time.perf_counter() - t0
+    report = (out / "report.md").read_text()
+    model_s = float(re.search(r"base: model runs \[s\] ([0-9.]+)", report).group(1))
+    return wall, model_s, peak[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10_000_000, help="Monte Carlo runs")
+    args = ap.parse_args()
+    text = (ROOT / "studies" / "mc_scale.toml").read_text()
+    text = re.sub(r"N = \d+", f"N = {args.n}", text)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        study = tmp / "mc_bench.toml"
+        study.write_text(text)
+        res = {}
+        for jobs in (1, 2):
+            res[jobs] = run(study, tmp / f"jobs{jobs}", jobs)
+            wall, model_s, peak = res[jobs]
+            print(f"--jobs {jobs}: wall {wall:7.1f} s, model runs {model_s:7.1f} s = "
+                  f"{args.n / model_s:,.0f} runs/s, peak memory {peak / 2**30:.2f} GiB")
+        same_summary = (tmp / "jobs1/summary.csv").read_bytes() == \
+            (tmp / "jobs2/summary.csv").read_bytes()
+        a = pd.read_parquet(tmp / "jobs1/samples.parquet", columns=["run", "L_tot", "G"])
+        b = pd.read_parquet(tmp / "jobs2/samples.parquet", columns=["run", "L_tot", "G"])
+        print(f"speed-up of 2 workers over 1 (model runs): {res[1][1] / res[2][1]:.2f}x "
+              "(target >= 1.7)")
+        print(f"speed-up, whole command: {res[1][0] / res[2][0]:.2f}x")
+        print(f"peak memory of the process tree: {max(r[2] for r in res.values()) / 2**30:.2f} "
+              "GiB (target < 1.5 GB)")
+        print(f"identical results: summary.csv {same_summary}, samples (run, L_tot, G) "
+              f"{a.equals(b)}")
+
+
+if __name__ == "__main__":
+    main()
