@@ -75,7 +75,8 @@ class Study:
         return self.test_model == "spart" and any(o in GAIN_OUTPUTS for o in self.outputs)
 
     def fingerprint(self):
-        """SHA-256 of the study text and seed: what a resumed run must match."""
+        """SHA-256 of the study file's text (which holds the seed): what a resumed run
+        must match.  Any edit, even of a comment, makes it another study."""
         return hashlib.sha256(self.source.encode()).hexdigest()
 
 

@@ -61,7 +61,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
         study = _replace(study, chunk_rows=chunk_rows)
     out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
-    _prepare(out_dir, path)
+    _prepare(out_dir)
     result = StudyResult(study, out_dir)
     t0 = time.perf_counter()
     if study.method == "table1":
@@ -74,6 +74,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
             folder = out_dir if k == 0 else out_dir / "variants" / name
             _run_variant(study, name, mdl, gain, folder, result, opts)
     result.timings["total [s]"] = time.perf_counter() - t0
+    _copy_study(path, out_dir)  # only now: a refused folder keeps its own copy
     from .report import write_report
     result.report = write_report(result)
     return result
@@ -84,13 +85,19 @@ def _replace(study, **kw):
     return replace(study, **kw)
 
 
-def _prepare(out_dir, path):
+def _prepare(out_dir):
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ExecutionError(f"cannot create the output folder {out_dir}: "
+                             f"{e.strerror or e}") from None
+
+
+def _copy_study(path, out_dir):
+    try:
         shutil.copyfile(path, out_dir / "study.toml")
     except OSError as e:
-        raise ExecutionError(f"cannot write to the output folder {out_dir}: "
-                             f"{e.strerror or e}") from None
+        raise ExecutionError(f"cannot write {out_dir / 'study.toml'}: {e.strerror or e}") from None
 
 
 def design_for(study):

@@ -1,0 +1,257 @@
+"""Batch runs of SPART studies through the real pipeline (run_study and the command line).
+
+Property tests: the same study gives bitwise the same samples.parquet, summary
+and indices for any worker count, chunk size and backend (loky, dask); a run of
+the command line killed with SIGKILL and started again finishes with the same
+numbers and without recomputing what was on disk; a damaged chunk is found and
+recomputed; a folder of another study is refused; rows whose model run fails are
+kept with their status and do not stop the batch.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from pandas.testing import assert_frame_equal
+
+from spart_uq import model
+from spart_uq.studies import run_study
+from spart_uq.terminal import main
+
+TESTS = Path(__file__).resolve().parent
+STUDIES = TESTS / "studies"
+MC = STUDIES / "spart_mc_batch.toml"          # 20000 runs, 4 chunks of 5000
+SOBOL = STUDIES / "spart_sobol_batch.toml"    # 512 runs, 6 chunks of 100
+RESUME = STUDIES / "spart_mc_resume.toml"     # 4000 runs, 100 chunks of 40
+NOSTOP = STUDIES / "spart_mc_nostop.toml"     # 2000 runs, some never stop
+CLI = [sys.executable, "-m", "spart_uq.terminal"]
+
+
+def run(path, out, **options):
+    return run_study(path, out=out, progress=False, **options)
+
+
+def samples(result_or_dir):
+    folder = getattr(result_or_dir, "out_dir", result_or_dir)
+    return pd.read_parquet(Path(folder) / "samples.parquet")
+
+
+def chunk_mtimes(folder):
+    return {p.name: p.stat().st_mtime_ns for p in (Path(folder) / "chunks").glob("chunk-*")}
+
+
+def run_cli(*args):
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=120)
+
+
+# -- same numbers for any worker count, chunk size and backend --------------------------
+
+#: name -> (run_study options, expected number of chunks)
+MC_RUNS = {
+    "jobs2": (dict(jobs=2), 4),
+    "rows3000": (dict(jobs=1, chunk_rows=3000), 7),
+    "rows7000": (dict(jobs=2, chunk_rows=7000), 3),
+    "dask": (dict(jobs=2, backend="dask"), 4),
+}
+
+
+@pytest.fixture(scope="module")
+def mc_reference(tmp_path_factory):
+    """The Monte Carlo study with one process and the file's 5000-row chunks."""
+    return run(MC, tmp_path_factory.mktemp("mc_jobs1"), jobs=1)
+
+
+def test_mc_reference_run(mc_reference):
+    s = samples(mc_reference)
+    assert len(s) == 20000
+    np.testing.assert_array_equal(s.run.to_numpy(), np.arange(20000))
+    assert {"u_F0", "F0", "u_B", "B", "L_tot", "G", "status"} <= set(s.columns)
+    stats = mc_reference.runs["base"]
+    assert (stats.n_chunks, stats.backend, stats.jobs) == (4, "sequential", 1)
+    assert stats.computed == [0, 1, 2, 3] and stats.reused == 0
+
+
+@pytest.mark.parametrize("name", list(MC_RUNS))
+def test_mc_identical_for_any_workers_chunks_backend(mc_reference, tmp_path, name):
+    options, n_chunks = MC_RUNS[name]
+    if options.get("backend") == "dask":
+        pytest.importorskip("distributed")
+    res = run(MC, tmp_path / name, **options)
+    stats = res.runs["base"]
+    assert stats.n_chunks == n_chunks and stats.computed == list(range(n_chunks))
+    assert stats.backend == {"jobs2": "loky", "rows7000": "loky", "dask": "dask"}.get(
+        name, "sequential")
+    assert_frame_equal(samples(res), samples(mc_reference), check_exact=True)
+    for table in ("summary.csv", "status_counts.csv"):
+        assert (res.out_dir / table).read_bytes() == \
+            (mc_reference.out_dir / table).read_bytes(), table
+
+
+def test_sobol_identical_for_any_workers_and_chunks(tmp_path):
+    ref = run(SOBOL, tmp_path / "jobs1", jobs=1)
+    assert ref.runs["base"].n_chunks == 6
+    for name, options in {"jobs2": dict(jobs=2), "rows37": dict(jobs=1, chunk_rows=37)}.items():
+        res = run(SOBOL, tmp_path / name, **options)
+        for table in ("indices.csv", "summary.csv"):
+            assert (res.out_dir / table).read_bytes() == \
+                (ref.out_dir / table).read_bytes(), (name, table)
+        assert_frame_equal(samples(res), samples(ref), check_exact=True)
+
+
+# -- interrupted, damaged and foreign runs ---------------------------------------------
+
+def test_cli_killed_midway_resumes_to_the_same_numbers(tmp_path):
+    killed = tmp_path / "killed"
+    cmd = [*CLI, "run", str(RESUME), "--out", str(killed), "--jobs", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    chunks, deadline = killed / "chunks", time.monotonic() + 60
+    try:
+        while len(list(chunks.glob("chunk-*.parquet"))) < 10:
+            assert proc.poll() is None, f"finished before it was killed: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no chunk files after 60 s"
+            time.sleep(0.01)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)  # its own session: the run and any worker
+        proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    # Done on disk = parquet and checksum sidecar (written after the parquet file).
+    done = {name: mtime for name, mtime in chunk_mtimes(killed).items()
+            if name.endswith(".parquet") and (chunks / name).with_suffix(".sha256").exists()}
+    assert 10 <= len(done) < 100, len(done)
+    assert not (killed / "samples.parquet").exists()
+
+    time.sleep(0.01)  # a recomputed chunk would get a later mtime
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.startswith("report: ")
+    after = chunk_mtimes(killed)
+    assert {n: after[n] for n in done} == done, "a chunk on disk was computed again"
+    report = (killed / "report.md").read_text(encoding="utf-8")
+    m = re.search(r"runs \(base\): 100 chunks, (\d+) computed, (\d+) reused", report)
+    assert m and int(m[2]) == len(done) and int(m[1]) == 100 - len(done), m
+
+    whole = run(RESUME, tmp_path / "whole", jobs=1)
+    assert_frame_equal(samples(killed), samples(whole), check_exact=True)
+    assert (killed / "summary.csv").read_bytes() == (whole.out_dir / "summary.csv").read_bytes()
+
+
+def test_finished_run_again_computes_nothing(mc_reference, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    before = chunk_mtimes(folder)
+    res = run(MC, folder, jobs=2)
+    stats = res.runs["base"]
+    assert stats.computed == [] and stats.reused == 4 and stats.recomputed_corrupt == []
+    assert chunk_mtimes(folder) == before
+    assert_frame_equal(samples(res), samples(mc_reference), check_exact=True)
+    assert (folder / "summary.csv").read_bytes() == \
+        (mc_reference.out_dir / "summary.csv").read_bytes()
+
+
+def corrupt_middle(path):
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 16] = bytes(b ^ 0xFF for b in data[mid:mid + 16])
+    path.write_bytes(bytes(data))
+
+
+def drop_sidecar(path):
+    """As if killed between writing the parquet file and its checksum."""
+    path.with_suffix(".sha256").unlink()
+
+
+@pytest.mark.parametrize("damage", [corrupt_middle, drop_sidecar])
+def test_damaged_chunk_is_recomputed(mc_reference, tmp_path, damage):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    bad = folder / "chunks" / "chunk-000001.parquet"
+    damage(bad)
+    before = chunk_mtimes(folder)
+    time.sleep(0.01)
+    res = run(MC, folder, jobs=1)
+    stats = res.runs["base"]
+    assert stats.recomputed_corrupt == [1] and stats.computed == [1] and stats.reused == 3
+    after = chunk_mtimes(folder)
+    assert after[bad.name] != before[bad.name]
+    assert {n: t for n, t in after.items() if "000001" not in n} == \
+        {n: t for n, t in before.items() if "000001" not in n}
+    assert_frame_equal(samples(res), samples(mc_reference), check_exact=True)
+    assert (bad.with_suffix(".sha256")).exists()
+
+
+@pytest.fixture
+def reseeded(tmp_path):
+    """The Monte Carlo study file with another seed."""
+    text = MC.read_text(encoding="utf-8")
+    assert text.count("seed = 20240611") == 1
+    path = tmp_path / "reseeded.toml"
+    path.write_text(text.replace("seed = 20240611", "seed = 20240612"), encoding="utf-8")
+    return path
+
+
+def test_other_study_in_the_folder_needs_fresh(mc_reference, tmp_path, reseeded, capsys):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    before = chunk_mtimes(folder)
+    proc = run_cli("run", reseeded, "--out", folder, "--jobs", "1", "--quiet")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and "--fresh" in lines[0] and "seed" in lines[0], proc.stderr
+    assert chunk_mtimes(folder) == before
+    assert_frame_equal(samples(folder), samples(mc_reference), check_exact=True)
+
+    # the same command with --fresh, in this process (main() is the console script)
+    assert main(["run", str(reseeded), "--out", str(folder), "--jobs", "1", "--quiet",
+                 "--fresh"]) == 0
+    assert capsys.readouterr().out.strip() == f"report: {folder / 'report.md'}"
+    new = samples(folder)
+    assert len(new) == 20000 and not np.array_equal(new.u_F0, samples(mc_reference).u_F0)
+    assert '"seed": 20240612' in (folder / "chunks" / "manifest.json").read_text()
+    assert (folder / "study.toml").read_bytes() == reseeded.read_bytes()
+
+
+def test_refused_study_leaves_the_folder_untouched(mc_reference, tmp_path, reseeded):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    assert main(["run", str(reseeded), "--out", str(folder), "--quiet"]) == 2
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+
+
+# -- failing model rows -----------------------------------------------------------------
+
+def test_rows_that_never_stop_are_kept_with_their_status(tmp_path):
+    res = run(NOSTOP, tmp_path / "nostop", jobs=1)
+    stats = res.runs["base"]
+    assert stats.computed == [0, 1, 2, 3]
+    s = samples(res)
+    assert len(s) == 2000
+    np.testing.assert_array_equal(s.run.to_numpy(), np.arange(2000))
+    ok = s.status == "ok"
+    stuck = s.status.str.startswith("no stop")
+    assert (ok | stuck).all() and 50 < stuck.sum() < 1950, s.status.value_counts()
+    assert s.loc[stuck, ["L_tot", "G"]].isna().all().all()
+    assert np.isfinite(s.loc[ok, ["L_tot", "G"]].to_numpy()).all()
+    # With spin the drag at rest is F0 Delta / c <= F0 (c = Delta + b a omega0 >= Delta),
+    # so a penetrator whose burnt-out weight exceeds F0 cannot stop (theta = 90 deg).
+    heavy = (s.M0 - s.M_ch) * model.G_EARTH > s.F0
+    assert heavy.any() and stuck[heavy].all()
+
+    counts = pd.read_csv(res.out_dir / "status_counts.csv").set_index("status")["count"]
+    assert counts.to_dict() == s.status.value_counts().to_dict()
+    summary = pd.read_csv(res.out_dir / "summary.csv").set_index(["output", "statistic"])
+    assert summary.loc[("L_tot", "n_runs"), "value"] == 2000
+    assert summary.loc[("L_tot", "n_ok"), "value"] == ok.sum()
+    assert summary.loc[("L_tot", "mean"), "value"] == pytest.approx(s.L_tot[ok].mean())
