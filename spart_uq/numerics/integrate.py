@@ -36,7 +36,7 @@ def rk4(rhs, s0, s1, y0, n):
     return y
 
 
-def cubic_factor(c3, c2, c1, c0, r0, max_iter=40):
+def cubic_factor(c3, c2, c1, c0, r0, iterations=6):
     """Factor c3 V^3 + c2 V^2 + c1 V + c0 = c3 (V - r)(V^2 + s V + q), row by row.
 
     The real root r is found by Newton's method from ``r0`` (for the SPART drag
@@ -53,13 +53,12 @@ def cubic_factor(c3, c2, c1, c0, r0, max_iter=40):
     """
     a2, a1, a0 = c2 / c3, c1 / c3, c0 / c3
     r = r0
-    for _ in range(max_iter):  # stops once every row has converged (3-4 steps here)
+    # A fixed count (the drag cubic converges in 3-4 from -Delta), so that each
+    # row's root does not depend on the other rows of the block.
+    for _ in range(iterations):
         f = ((r + a2) * r + a1) * r + a0
         df = (3.0 * r + 2.0 * a2) * r + a1
-        step = f / df
-        r = r - step
-        if not np.any(np.abs(step) > 1e-15 * np.abs(r)):
-            break
+        r = r - f / np.where(df != 0, df, 1.0)
     s = a2 + r
     q = a1 + r * s
     return r, s, q
@@ -91,7 +90,9 @@ def rational_antiderivative(n2, n1, n0, c3, r, s, q, V):
     real = ~(w2 > 0)
     if np.any(real):  # a real pair of roots: the logarithmic form
         tail = np.where(real, 0.5 / w * np.log(np.abs((V + h - w) / (V + h + w))), tail)
-    return (A * np.log(np.abs(V - r)) + 0.5 * C * np.log(np.abs(quad)) + K * tail) / c3
+    # A = 0 where the numerator shares the root (Delta = 0 with V = r = 0).
+    pole = np.where(A == 0, 0.0, A * np.log(np.abs(V - r)))
+    return (pole + 0.5 * C * np.log(np.abs(quad)) + K * tail) / c3
 
 
 def log1p_ratio(z):

@@ -41,13 +41,10 @@ def v_opt_numeric(law, P):
     B, F0, D = P.B, P.F0, P.Delta
     co = (-p * B, -2 * c * B, p * F0 - c * B * D, 2 * p * F0 * D, c * F0 * D)
     V = model.v_opt_poncelet(F0, B)
-    for _ in range(30):
+    for _ in range(12):  # a fixed count: each row's result must not depend on the others
         h = (((co[0] * V + co[1]) * V + co[2]) * V + co[3]) * V + co[4]
         dh = ((4 * co[0] * V + 3 * co[1]) * V + 2 * co[2]) * V + co[3]
-        step = h / dh
-        V = V - step
-        if np.all(np.abs(step) <= 1e-13 * np.abs(V)):
-            break
+        V = V - h / dh
     return V
 
 

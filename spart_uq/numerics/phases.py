@@ -125,9 +125,13 @@ def rational_coefficients(law, P, M, omega):
 # --------------------------------------------------------------------------
 
 def _cubic_positive(c3, c2, c1, c0, v_hi):
-    """True where c3 V^3 + c2 V^2 + c1 V + c0 > 0 on all of [0, v_hi] (c3 > 0)."""
+    """True where c3 V^3 + c2 V^2 + c1 V + c0 > 0 on all of (0, v_hi] (c3 > 0).
+
+    c0 = 0 is a root at V = 0 shared with the depth integrand (Delta = 0): the
+    drag then stays above the weight near rest iff Q/V -> c1 > 0.
+    """
     Q = lambda v: ((c3 * v + c2) * v + c1) * v + c0  # noqa: E731
-    ok = (c0 > 0) & (Q(v_hi) > 0)
+    ok = ((c0 > 0) | ((c0 == 0) & (c1 > 0))) & (Q(v_hi) > 0)
     disc = c2 * c2 - 3.0 * c3 * c1
     sq = np.sqrt(np.maximum(disc, 0.0))
     v_min = (-c2 + sq) / (3.0 * c3)            # the local minimum of the cubic
@@ -255,6 +259,14 @@ def coast(law, P, M, st, v_lo):
         dx, ok1 = coast_closed(law, Pc, M[idx], w, st.V[idx], v_lo[idx])
         out.x[idx] = st.x[idx] + dx
         ok[idx] &= ok1
+    rest = ~todo & (v_lo == 0)  # already at rest: the soil must hold it there
+    if np.any(rest):
+        idx = where_rows(rest)
+        Ps = P.take(idx)
+        w = _frozen_omega(law, Ps, M[idx])(np.zeros_like(Ps.F0), st.t[idx])
+        if law.spin == "dynamic":
+            w = np.maximum(st.omega[idx], 0.0)
+        ok[idx] &= drag(law, Ps, np.zeros_like(Ps.F0), w, st.x[idx]) - M[idx] * Ps.gs > 0
     rk = todo & ~closed
     if np.any(rk):
         idx = where_rows(rk)

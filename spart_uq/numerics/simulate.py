@@ -61,7 +61,7 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     """
     law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
     cols, n = _broadcast(inputs)
-    _check_values(cols, law, engine)
+    _check_values(cols, law, engine, given_I=_has_I(inputs))
     values = np.empty((len(OUTPUTS), n))
     codes = np.empty(n, dtype=np.int8)
     for i in range(0, n, chunk_size):
@@ -117,6 +117,10 @@ def _check_options(spin, engine, v_opt, gravity, chunk_size):
     return Law(spin, bool(gravity)), rule
 
 
+def _has_I(inputs):
+    return "I" in (inputs.columns if isinstance(inputs, pd.DataFrame) else inputs)
+
+
 def _broadcast(inputs):
     """Inputs -> dict of (n,) float arrays, with nominal values filled in."""
     if isinstance(inputs, pd.DataFrame):
@@ -147,18 +151,18 @@ def _broadcast(inputs):
     return cols, n
 
 
-def _check_values(cols, law, engine):
+def _check_values(cols, law, engine, given_I):
     for k, v in cols.items():
-        if k == "I" and np.all(np.isnan(v)):
-            continue
-        if k == "I":
-            v = v[~np.isnan(v)]
+        if k == "I" and not given_I:
+            continue  # NaN marks "not given": the default a mu M is used
         model._check_range(k, v)
-    bad = cols["M_ch"] >= cols["M0"]
+    M_ch, M0 = np.broadcast_arrays(cols["M_ch"], cols["M0"])
+    bad = np.atleast_1d(M_ch >= M0)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
+        m_ch, m0 = np.atleast_1d(M_ch)[i], np.atleast_1d(M0)[i]
         raise ValueError(f"input 'M_ch' must be < M0 (propellant is part of the mass); "
-                         f"row {i}: M_ch={cols['M_ch'][i]!r}, M0={cols['M0'][i]!r}")
+                         f"row {i}: M_ch={float(m_ch)!r}, M0={float(m0)!r}")
     if law.spin in ("routh", "dynamic"):
         no_I = np.isnan(cols["I"]) & ((cols["a"] <= 0) | (cols["mu0"] <= 0))
         if np.any(no_I):

@@ -1,0 +1,190 @@
+"""Time ``spart_uq.simulate`` against a per-trajectory loop over the solve_ivp reference.
+
+Inputs: n random trajectories around the paper's nominal values (model.NOMINAL,
+Table 1), drawn uniformly with one seed:
+
+    F0       22 000 - 33 000 N        (27 514.68 +- 20 %)
+    B        8.9 - 13.3 N s^2/m^2     (11.087 +- 20 %)
+    V_ent    260 - 485 m/s            (Table 1 rows 1-5; all above V_opt ~ 50 m/s)
+    M0       178 - 612 kg             (Table 1's range)
+    M_ch     0.03 - 0.70 x M0         (Table 1: 0.034 - 0.69)
+    mu0      0.15 - 0.25              (0.2 +- 25 %)
+    Delta    480 - 720 m/s            (599.32 +- 20 %)
+    a        0.184 - 0.276 m          (0.23 +- 20 %)
+    b        0.15 - 0.25              (0.2 +- 25 %)
+    omega0   250 - 450 rad/s          (350 +- 100)
+
+every other input nominal (alpha = 0, theta = 90 deg, gravity on), engine
+'matched', v_opt 'poncelet'.  Timed: spin 'constant' and spin 'dynamic' on all n
+rows (best of --repeat runs); the reference loop ``reference_mission(...,
+rtol=1e-6)`` on the first --ref-n rows of the same sample, for each spin law.
+Accuracy: max relative deviation of L_tot from the rtol = 1e-11 reference on 20
+rows.  Memory: tracemalloc peak of one ``simulate`` call for n and n/4 rows
+(inputs allocated beforehand, so the peak is what the call itself adds).
+
+One core: the process is pinned to one CPU and OMP/OPENBLAS/MKL threads are set
+to 1 before numpy is imported; numpy's elementwise ufuncs are single-threaded
+anyway, so this only removes noise from BLAS thread pools.
+
+Targets: >= 2e6 missions/s (constant), >= 3e5 (dynamic), >= 10 000 x the loop.
+
+Usage: python benchmarks/bench_simulate.py [--n 1000000] [--ref-n 200] [--quick]
+"""
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+             "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import pathlib  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import tracemalloc  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+# Run from a checkout without installing the package.
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from spart_uq import simulate  # noqa: E402
+from spart_uq.numerics.reference import reference_mission  # noqa: E402
+
+SEED = 20240611
+SPINS = ("constant", "dynamic")
+TARGETS = {"constant": 2e6, "dynamic": 3e5}
+TARGET_RATIO = 1e4
+#: (low, high) of each sampled input; M_ch is a fraction of M0.
+RANGES = {"F0": (22000.0, 33000.0), "B": (8.9, 13.3), "V_ent": (260.0, 485.0),
+          "M0": (178.0, 612.0), "M_ch": (0.03, 0.70), "mu0": (0.15, 0.25),
+          "Delta": (480.0, 720.0), "a": (0.184, 0.276), "b": (0.15, 0.25),
+          "omega0": (250.0, 450.0)}
+
+
+def sample(n, seed=SEED):
+    """Dict of (n,) float arrays drawn uniformly from RANGES (M_ch as a share of M0)."""
+    rng = np.random.default_rng(seed)
+    p = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in RANGES.items()}
+    p["M_ch"] = p["M_ch"] * p["M0"]
+    return p
+
+
+def row(p, i):
+    return {k: float(v[i]) for k, v in p.items()}
+
+
+def pin_to_one_core():
+    """Pin this process to one CPU where the OS allows; return a description."""
+    try:
+        cpu = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+        return f"pinned to CPU {cpu}"
+    except (AttributeError, OSError) as exc:
+        return f"not pinned ({exc.__class__.__name__})"
+
+
+def time_simulate(p, spin, repeat):
+    """Best and median wall time [s] of simulate(p) over ``repeat`` runs, and the result."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = simulate(p, spin=spin, engine="matched")
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times)), out
+
+
+def time_reference(p, v_opt, spin, m, rtol):
+    """Wall time [s] of a Python loop of reference_mission over the first m rows."""
+    t0 = time.perf_counter()
+    for i in range(m):
+        reference_mission(row(p, i), V_opt=float(v_opt[i]), spin=spin, engine="matched",
+                          rtol=rtol)
+    return time.perf_counter() - t0
+
+
+def max_rel_dev(p, out, spin, m):
+    """Max |L_tot - L_tot_ref| / L_tot_ref over the first m rows, reference at rtol 1e-11."""
+    dev = 0.0
+    for i in range(m):
+        ref = reference_mission(row(p, i), V_opt=float(out.V_opt.iloc[i]), spin=spin,
+                                engine="matched", rtol=1e-11)
+        dev = max(dev, abs(out.L_tot.iloc[i] - ref["L_tot"]) / abs(ref["L_tot"]))
+    return dev
+
+
+def peak_memory(n, spin):
+    """tracemalloc peak [bytes] of one simulate call on n rows (inputs excluded)."""
+    p = sample(n)
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    base = tracemalloc.get_traced_memory()[0]
+    out = simulate(p, spin=spin, engine="matched")
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    del out
+    return peak
+
+
+def verdict(value, target):
+    return "meets" if value >= target else "MISSES"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1_000_000, help="trajectories per timed call")
+    ap.add_argument("--ref-n", type=int, default=200, help="rows of the solve_ivp loop")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs of simulate (best kept)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: n = 20000, ref-n = 20")
+    args = ap.parse_args(argv)
+    n, ref_n, n_acc = args.n, args.ref_n, 20
+    if args.quick:
+        n, ref_n, n_acc, args.repeat = 20_000, 20, 5, 1
+    ref_n = min(ref_n, n)
+
+    pinned = pin_to_one_core()
+    print(f"spart_uq.simulate benchmark: n = {n:,}, ref-n = {ref_n}, seed {SEED}")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, "
+          f"{platform.processor() or platform.machine()}; {pinned}; "
+          "OMP/OPENBLAS/MKL threads = 1")
+    print("note: numpy's elementwise ufuncs are single-threaded, so this is one core's speed")
+    print("inputs: " + ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in RANGES.items())
+          + " (M_ch as a share of M0); engine matched, v_opt poncelet, gravity on")
+    print()
+
+    p = sample(n)
+    simulate(sample(64), spin="dynamic")  # warm-up: imports, first-call costs
+    for spin in SPINS:
+        best, med, out = time_simulate(p, spin, args.repeat)
+        rate = n / best
+        n_ok = int((out.status == "ok").sum())
+        t_ref = time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6)
+        ref_rate = ref_n / t_ref
+        ratio = rate / ref_rate
+        dev = max_rel_dev(p, out, spin, min(n_acc, n))
+        print(f"spin={spin!r}, engine='matched'")
+        print(f"  vectorised : {rate:12,.0f} missions/s  (best {best:.3f} s, median {med:.3f} s "
+              f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {TARGETS[spin]:.0e}: "
+              f"{verdict(rate, TARGETS[spin])}")
+        print(f"  solve_ivp  : {ref_rate:12,.1f} missions/s  (loop of {ref_n} rows, "
+              f"rtol 1e-6, {t_ref:.2f} s)")
+        print(f"  ratio      : {ratio:12,.0f} x   target {TARGET_RATIO:,.0f} x: "
+              f"{verdict(ratio, TARGET_RATIO)}")
+        print(f"  accuracy   : max |L_tot - ref| / ref = {dev:.2e} over {min(n_acc, n)} rows "
+              "(reference rtol 1e-11; contract 1e-6)")
+    del p, out
+    print()
+    print("peak memory of one simulate call (tracemalloc; inputs excluded; the work arrays "
+          "of one chunk are a fixed cost on top of the output):")
+    for spin in SPINS:
+        sizes = (n // 4, n)
+        peaks = [peak_memory(m, spin) for m in sizes]
+        line = ", ".join(f"n = {m:,}: {pk / 2**20:8.1f} MiB ({pk / m:5.1f} B/row)"
+                         for m, pk in zip(sizes, peaks))
+        marginal = (peaks[1] - peaks[0]) / (sizes[1] - sizes[0])
+        print(f"  {spin:8s}: {line}; ratio {peaks[1] / peaks[0]:.2f} for 4x rows, "
+              f"{marginal:.1f} B per added row")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
