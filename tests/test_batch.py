@@ -74,7 +74,9 @@ def test_mc_reference_run(mc_reference):
     s = samples(mc_reference)
     assert len(s) == 20000
     np.testing.assert_array_equal(s.run.to_numpy(), np.arange(20000))
-    assert {"u_F0", "F0", "u_B", "B", "L_tot", "G", "status"} <= set(s.columns)
+    assert {"F0", "B", "L_tot", "G", "status"} <= set(s.columns)
+    # Plain Monte Carlo points are a function of the seed alone: no u_ columns stored.
+    assert not any(c.startswith("u_") for c in s.columns)
     stats = mc_reference.runs["base"]
     assert (stats.n_chunks, stats.backend, stats.jobs) == (4, "sequential", 1)
     assert stats.computed == [0, 1, 2, 3] and stats.reused == 0
@@ -217,7 +219,7 @@ def test_other_study_in_the_folder_needs_fresh(mc_reference, tmp_path, reseeded,
                  "--fresh"]) == 0
     assert capsys.readouterr().out.strip() == f"report: {folder / 'report.md'}"
     new = samples(folder)
-    assert len(new) == 20000 and not np.array_equal(new.u_F0, samples(mc_reference).u_F0)
+    assert len(new) == 20000 and not np.array_equal(new.F0, samples(mc_reference).F0)
     assert '"seed": 20240612' in (folder / "chunks" / "manifest.json").read_text()
     assert (folder / "study.toml").read_bytes() == reseeded.read_bytes()
 
@@ -250,7 +252,8 @@ def test_rows_that_never_stop_are_kept_with_their_status(tmp_path):
     assert heavy.any() and stuck[heavy].all()
 
     counts = pd.read_csv(res.out_dir / "status_counts.csv").set_index("status")["count"]
-    assert counts.to_dict() == s.status.value_counts().to_dict()
+    observed = s.status.astype(str).value_counts()
+    assert counts.to_dict() == observed.to_dict()  # statuses that occur, with their counts
     summary = pd.read_csv(res.out_dir / "summary.csv").set_index(["output", "statistic"])
     assert summary.loc[("L_tot", "n_runs"), "value"] == 2000
     assert summary.loc[("L_tot", "n_ok"), "value"] == ok.sum()

@@ -63,7 +63,7 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     twin = simulate(twin_in, **twin_opts)
     L_spin, L_twin = spinning["L_tot"].to_numpy(), twin["L_tot"].to_numpy()
     out = pd.DataFrame({"L_spin": L_spin, "L_twin": L_twin, "G": L_spin / L_twin - 1.0,
-                        "twin_status": twin["status"].to_numpy()})
+                        "twin_status": twin["status"].array})
     out = pd.concat([out, spinning.reset_index(drop=True)], axis=1)
     if index is not None:
         out.index = index

@@ -17,7 +17,8 @@ class Evaluator:
     """Everything a worker needs to compute rows of one study variant.
 
     ``design`` is the (n_design, d) unit design, or None for plain Monte Carlo,
-    whose rows are drawn on demand (:func:`~spart_uq.probability.sampling.random_rows`).
+    whose rows are drawn on demand (:func:`~spart_uq.probability.sampling.random_rows`;
+    they are not stored as ``u_`` columns, being a function of the seed alone).
     Run j uses scenario j // n_design and design row j % n_design.
     """
 
@@ -47,7 +48,7 @@ class Evaluator:
         return random_rows(len(self.names), start, stop, seed=self.seed)
 
     def __call__(self, i):
-        """Chunk i: a DataFrame with run, scenario, u_<input>, <input> and every output."""
+        """Chunk i: a DataFrame with run, scenario, u_<input> (designs), <input>, outputs."""
         start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
         runs = np.arange(start, stop)
         parts = []
@@ -69,17 +70,14 @@ class Evaluator:
             res = simulate({k: v for k, v in inputs.items()
                             if k not in ("k_gas", "nu", "alpha_crit")}, **self.model)
         head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
-        head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})
+        if self.design is not None:  # the unit-cube point, to re-analyse with SALib
+            head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})
         head.update(values)
         for k in ("M0", "M_ch", "V_ent"):
             if k not in values:
                 head[k] = np.full(runs.size, scen.get(k, model.NOMINAL[k]))
         frame = pd.DataFrame(head)
-        res = res.reset_index(drop=True)
-        for col in ("status", "twin_status"):
-            if col in res:
-                res[col] = res[col].astype(str)
-        return pd.concat([frame, res], axis=1)
+        return pd.concat([frame, res.reset_index(drop=True)], axis=1)
 
 
 def ishigami(values, a=7.0, b=0.1):

@@ -169,8 +169,8 @@ def analyse(study, folder, ev):
     """Indices (sobol, morris), convergence, summary and band tables of one variant."""
     s, names, out = study.settings, study.names, {}
     band_cols = {"V_ent", "L_in", "L_tot"} | ({"G", "L_twin"} if study.needs_gain else set())
-    cols = (set(study.outputs) | {"status", "scenario", "M_ch"}
-            | (band_cols if len(study.scenarios) > 1 else set())
+    several = len(study.scenarios) > 1
+    cols = (set(study.outputs) | ({"scenario", "M_ch"} | band_cols if several else set())
             | ({f"u_{n}" for n in names} if study.method == "morris" else set()))
     data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
     seed = study.seed
@@ -200,8 +200,18 @@ def analyse(study, folder, ev):
     if len(study.scenarios) > 1:
         out["band"] = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
                                         if o in data])
-    out["status_counts"] = data["status"].value_counts().rename_axis("status").reset_index()
+    out["status_counts"] = status_counts(folder, ev.n_chunks)
     return out
+
+
+def status_counts(folder, n_chunks):
+    """Runs per status, read chunk by chunk."""
+    counts = {}
+    for df in iter_chunks(folder, n_chunks, columns=["status"], verify=False):
+        for k, v in df["status"].astype(str).value_counts().items():
+            counts[k] = counts.get(k, 0) + int(v)
+    return pd.DataFrame(sorted(counts.items(), key=lambda kv: -kv[1]),
+                        columns=["status", "count"])
 
 
 def figure_sample(folder, n_chunks, max_rows=FIGURE_ROWS):
