@@ -61,3 +61,16 @@ def dying_task(
 def not_a_frame(i: int) -> list:
     """A broken task returning a list."""
     return [i]
+
+
+def disk_full_task(i: int, *, seed: int, rows: int, full_from: int) -> pd.DataFrame:
+    """toy_task, but from chunk ``full_from`` on the disk of this (worker) process is full."""
+    import errno
+
+    from spart_uq.runner import store
+
+    if i >= full_from:
+        def full(path, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        store._atomic_write = full
+    return toy_task(i, seed=seed, rows=rows)

@@ -211,10 +211,20 @@ def test_unwritable_output_gives_one_line_error(tmp_path, monkeypatch, error, wo
 
     monkeypatch.setattr(store, "_atomic_write", flaky_write)
     with pytest.raises(ExecutionError, match=words) as info:
-        run(toy(), tmp_path, jobs=2)
+        run(toy(), tmp_path, jobs=1)  # in-process, where the patch applies
     message = str(info.value)
     assert "\n" not in message and str(store.chunk_path(tmp_path, 0).parent) in message
     assert len(completed_chunks(tmp_path, N)) == 3
+
+
+def test_worker_side_disk_full_gives_one_line_error(tmp_path):
+    # loky workers store their own chunks: a full disk there surfaces the same way.
+    task = functools.partial(tasks.disk_full_task, seed=SEED, rows=ROWS, full_from=N - 2)
+    with pytest.raises(ExecutionError, match="no space left") as info:
+        run(task, tmp_path, jobs=2)
+    assert "\n" not in str(info.value)
+    done = completed_chunks(tmp_path, N)
+    assert 0 < len(done) <= N - 2 and all(i < N - 2 for i in done)
 
 
 def test_task_error_propagates_unchanged_after_storing_finished_chunks(tmp_path):

@@ -130,7 +130,7 @@ def run_chunks(
             recomputed_corrupt=[i for i, s in enumerate(states) if s == "corrupt"],
         )
         if missing:
-            with _open_pool(backend, scheduler, min(workers, len(missing))) as pool:
+            with _open_pool(backend, scheduler, min(workers, len(missing)), out_dir) as pool:
                 stats.backend, stats.jobs = pool.name, pool.workers
                 with tqdm(
                     total=n_chunks, initial=stats.reused, desc=desc, unit="chunk",
@@ -153,9 +153,10 @@ class _Recorder:
         self.done: set[int] = set()
         self._start = time.perf_counter()
 
-    def store(self, i: int, data: bytes) -> None:
-        """Write chunk ``i`` (atomically) and count it."""
-        write_chunk(self.out_dir, i, data)
+    def store(self, i: int, data: bytes | None) -> None:
+        """Write chunk ``i`` (atomically; None: a worker stored it already) and count it."""
+        if data is not None:
+            write_chunk(self.out_dir, i, data)
         self.done.add(i)
         if self.rows_per_chunk:
             rate = len(self.done) * self.rows_per_chunk / (time.perf_counter() - self._start)
@@ -201,15 +202,19 @@ def _retry(pool, task: Callable, i: int, out_dir) -> bytes:
 
 
 @contextlib.contextmanager
-def _open_pool(backend: str, scheduler: str | None, workers: int) -> Iterator:
-    """The pool for ``backend`` with ``workers`` processes, closed on exit."""
+def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir) -> Iterator:
+    """The pool for ``backend`` with ``workers`` processes, closed on exit.
+
+    Local loky workers share this machine's disk and store their chunks
+    themselves; dask workers may be elsewhere and send the bytes back.
+    """
     if backend == "dask":
         with dask_pool(scheduler=scheduler, workers=workers) as pool:
             yield pool
     elif workers == 1:
         yield SequentialPool()
     else:
-        yield LokyPool(workers)
+        yield LokyPool(workers, store_in=out_dir)
 
 
 def _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk) -> None:

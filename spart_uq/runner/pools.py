@@ -25,7 +25,7 @@ import warnings
 import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
-from .store import encode_chunk
+from .store import encode_chunk, write_chunk
 
 __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk"]
 
@@ -67,6 +67,16 @@ def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
     return i, encode_chunk(task(i), i)
 
 
+def compute_and_store(task: Callable, i: int, out_dir) -> tuple[int, None]:
+    """Evaluate, encode and store chunk ``i`` atomically from the worker itself.
+
+    Saves the parent the transfer, checksum and write of every chunk, which on
+    a 2-core machine took CPU from the workers.  Returns ``(i, None)``.
+    """
+    write_chunk(out_dir, i, encode_chunk(task(i), i))
+    return i, None
+
+
 class SequentialPool:
     """Chunks evaluated one after another in the calling process (``jobs=1``).
 
@@ -97,8 +107,14 @@ class LokyPool:
 
     name = "loky"
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, store_in=None):
         self.workers = max(int(workers), 2)
+        self.store_in = store_in  # folder the workers write their chunks to, if any
+
+    def _call(self, task, i):
+        if self.store_in is None:
+            return joblib.delayed(compute_chunk)(task, i)
+        return joblib.delayed(compute_and_store)(task, i, self.store_in)
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
         """Yield ``(i, data)`` as chunks finish; see the module docstring."""
@@ -108,11 +124,14 @@ class LokyPool:
         def calls():
             for i in indices:
                 dispatched.append(i)
-                yield joblib.delayed(compute_chunk)(task, i)
+                yield self._call(task, i)
 
-        # One chunk per batch, and no more queued than there are workers, so that
-        # the chunks blamed for a dead worker are about those actually running.
-        results = self._parallel(pre_dispatch="n_jobs")(calls())
+        # One chunk per batch and one more queued per worker: a worker that finishes
+        # starts its next chunk at once instead of waiting for the parent to write
+        # the last one (with pre_dispatch="n_jobs", 2 workers gave 1.56x one worker
+        # at 10^7 runs).  A dead worker is blamed on the running and queued chunks;
+        # each is then retried alone, which finds the culprit.
+        results = self._parallel(pre_dispatch="2*n_jobs")(calls())
         try:
             with _closing_quietly(results):
                 for i, data in results:
@@ -124,7 +143,7 @@ class LokyPool:
     def run_isolated(self, task: Callable, i: int) -> bytes:
         """Encoded chunk ``i``, computed alone in a worker process."""
         try:
-            ((_, data),) = self._parallel()([joblib.delayed(compute_chunk)(task, i)])
+            ((_, data),) = self._parallel()([self._call(task, i)])
         except TerminatedWorkerError as exc:
             raise WorkerDied([i]) from exc
         return data
