@@ -76,7 +76,10 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     result.timings["total [s]"] = time.perf_counter() - t0
     _copy_study(path, out_dir)  # only now: a refused folder keeps its own copy
     from .report import write_report
-    result.report = write_report(result)
+    try:
+        result.report = write_report(result)
+    except OSError as e:  # tables and chunks are on disk already
+        raise ExecutionError(f"cannot write the report in {out_dir}: {e.strerror or e}") from None
     return result
 
 
