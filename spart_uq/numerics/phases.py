@@ -263,9 +263,8 @@ def coast(law, P, M, st, v_lo):
     if np.any(rest):
         idx = where_rows(rest)
         Ps = P.take(idx)
-        w = _frozen_omega(law, Ps, M[idx])(np.zeros_like(Ps.F0), st.t[idx])
-        if law.spin == "dynamic":
-            w = np.maximum(st.omega[idx], 0.0)
+        w = (np.maximum(st.omega[idx], 0.0) if law.spin == "dynamic"  # may rest spinning
+             else _frozen_omega(law, Ps, M[idx])(np.zeros_like(Ps.F0), st.t[idx]))
         ok[idx] &= drag(law, Ps, np.zeros_like(Ps.F0), w, st.x[idx]) - M[idx] * Ps.gs > 0
     rk = todo & ~closed
     if np.any(rk):
