@@ -58,6 +58,13 @@ def main(argv=None):
         print("spart-uq: interrupted; finished chunks are kept, run again to resume",
               file=sys.stderr)
         return 130
+    for name, st in res.runs.items():
+        if st.retried:
+            print(f"spart-uq: warning: a worker process died; chunks {st.retried} of "
+                  f"'{name}' were computed again", file=sys.stderr)
+        if st.recomputed_corrupt:
+            print(f"spart-uq: warning: damaged chunk files {st.recomputed_corrupt} of "
+                  f"'{name}' were recomputed", file=sys.stderr)
     print(f"report: {res.report}")
     return 0
 

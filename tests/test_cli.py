@@ -123,3 +123,19 @@ def test_out_is_a_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(out) in err
     assert out.read_text(encoding="utf-8") == "keep me"
+
+
+def test_damaged_chunk_is_reported_on_rerun(tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["run", str(STUDIES / "ishigami_morris.toml"), "--out", str(out), "--quiet",
+            "--jobs", "1", "--chunk-rows", "200"]
+    assert main(args) == 0
+    chunk = out / "chunks" / "chunk-000001.parquet"
+    data = bytearray(chunk.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    chunk.write_bytes(bytes(data))
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "damaged chunk files [1]" in err and "recomputed" in err
+    assert "1 damaged and recomputed" in (out / "report.md").read_text()

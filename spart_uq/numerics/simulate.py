@@ -66,7 +66,7 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     codes = np.empty(n, dtype=np.int8)
     for i in range(0, n, chunk_size):
         j = min(i + chunk_size, n)
-        block = {k: (v[i:j] if v.ndim else np.full(j - i, float(v))) for k, v in cols.items()}
+        block = {k: (v[i:j] if v.ndim else np.broadcast_to(v, (j - i,))) for k, v in cols.items()}
         res = _solve_block(law, engine, rule, block)
         for row, k in enumerate(OUTPUTS):
             values[row, i:j] = res[k]

@@ -81,8 +81,9 @@ def _settings(result):
                   f"- scenarios: {[dict(x) for x in s.scenarios]}"]
         for name, st in result.runs.items():
             lines.append(f"- runs ({name}): {st.n_chunks} chunks, {len(st.computed)} computed, "
-                         f"{st.reused} reused from disk, backend {st.backend or '-'}, "
-                         f"jobs {st.jobs}")
+                         f"{st.reused} reused from disk, {len(st.recomputed_corrupt)} damaged "
+                         f"and recomputed, {len(st.retried)} retried after a worker died, "
+                         f"backend {st.backend or '-'}, jobs {st.jobs}")
     return "\n".join(lines)
 
 
