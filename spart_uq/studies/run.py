@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
-from ..runner import ExecutionError, iter_chunks, read_chunks, run_chunks
+from ..runner import ExecutionError, chunk_paths, iter_chunks, read_chunks, run_chunks
 from ..runner.store import parquet_options
 from .config import Study, load_study
 from .evaluate import Evaluator
@@ -148,12 +147,12 @@ def _write_csv(df, path):
 
 
 def write_samples(folder, n_chunks):
-    """samples.parquet from the chunks, streamed one chunk at a time."""
+    """samples.parquet from the chunks, streamed one chunk at a time (pyarrow only)."""
     path, tmp = folder / "samples.parquet", folder / "samples.parquet.tmp"
     writer = None
     try:
-        for df in iter_chunks(folder, n_chunks, verify=False):
-            table = pa.Table.from_pandas(df, preserve_index=False)
+        for chunk in chunk_paths(folder, n_chunks):
+            table = pq.read_table(chunk)
             if writer is None:
                 writer = pq.ParquetWriter(tmp, table.schema, **parquet_options(table.schema))
             writer.write_table(table)
