@@ -280,19 +280,22 @@ def _write_file(path: Path, data: bytes) -> None:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file next to ``path``, fsync, rename."""
+    """Write ``data`` to a temporary file next to ``path``, then rename it into place.
+
+    No fsync: a killed process never loses what it wrote (the kernel still has
+    it), and a file torn by an OS crash or power loss fails its SHA-256 check
+    and is recomputed on the next run.  Syncing every 20 MB chunk cost ~10 % of
+    a 10^7-run study on this machine's disk.
+    """
     tmp = path.with_name(f".{path.name}{_TMP_MARK}{os.getpid()}-{secrets.token_hex(4)}")
     try:
         with open(tmp, "wb") as fh:
             fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
-    _fsync_dir(path.parent)
 
 
 def _fsync_dir(folder: Path) -> None:
