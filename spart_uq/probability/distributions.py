@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 #: Distribution name -> its parameters, in the order SALib's ``bounds`` take them.
 PARAMETERS = {
@@ -43,6 +42,7 @@ class Distribution:
         p = dict(zip(PARAMETERS[self.name], self.params))
         if self.name == "uniform":
             return p["low"] + u * (p["high"] - p["low"])
+        from scipy import stats  # only the non-uniform laws need it
         if self.name == "triangular":
             width = p["high"] - p["low"]
             return stats.triang.ppf(u, (p["mode"] - p["low"]) / width, p["low"], width)

@@ -1,6 +1,7 @@
 """Designs on the unit cube, from one root seed through numpy's SeedSequence.
 
-Every random stream is a child ``SeedSequence(seed, spawn_key=(purpose, ...))``
+SALib and scipy.stats.qmc are imported by the design functions that use them,
+so that model-evaluating workers stay light.  Every random stream is a child ``SeedSequence(seed, spawn_key=(purpose, ...))``
 so that the same study and seed give the same points however the run is
 split: plain Monte Carlo draws fixed blocks of :data:`MC_BLOCK` rows, each
 from its own child stream, so any chunk of rows can be generated alone.
@@ -8,9 +9,6 @@ from its own child stream, so any chunk of rows can be generated alone.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import qmc
-from SALib.sample import morris as salib_morris
-from SALib.sample import sobol as salib_sobol
 
 MC_BLOCK = 4096  # rows per independent Monte Carlo stream
 _SOBOL, _MORRIS, _LHS, _MC, _BOOT = range(5)  # spawn keys of the streams
@@ -33,18 +31,21 @@ def unit_problem(names):
 
 def sobol_design(names, N, *, second_order, seed):
     """SALib's Saltelli/Sobol' design: (N (2d + 2), d) or (N (d + 2), d) unit points."""
+    from SALib.sample import sobol as salib_sobol
     return salib_sobol.sample(unit_problem(names), N, calc_second_order=second_order,
                               scramble=True, seed=_int_seed(seed, _SOBOL))
 
 
 def morris_design(names, trajectories, *, levels, seed):
     """SALib's Morris design: (trajectories (d + 1), d) unit points on a ``levels`` grid."""
+    from SALib.sample import morris as salib_morris
     return salib_morris.sample(unit_problem(names), trajectories, num_levels=levels,
                                seed=_int_seed(seed, _MORRIS))
 
 
 def lhs_design(d, N, *, seed):
     """A Latin hypercube of N points in [0, 1)^d (scipy.stats.qmc)."""
+    from scipy.stats import qmc
     rng = np.random.default_rng(child_seed(seed, _LHS))
     return qmc.LatinHypercube(d, seed=rng).random(N)
 
