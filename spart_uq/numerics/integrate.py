@@ -64,8 +64,8 @@ def cubic_factor(c3, c2, c1, c0, r0, iterations=6):
     return r, s, q
 
 
-def rational_antiderivative(n2, n1, n0, c3, r, s, q, V):
-    """An antiderivative of (n2 V^2 + n1 V + n0) / (c3 (V - r)(V^2 + s V + q)) at V.
+def rational_antiderivative(n2, n1, n0, c3, r, s, q):
+    """An antiderivative of (n2 V^2 + n1 V + n0) / (c3 (V - r)(V^2 + s V + q)).
 
     Partial fractions: A/(V - r) + (C V + E)/(V^2 + s V + q), with
     A = N(r)/(r^2 + s r + q), C = n2 - A, E = n1 - A s + r C; the quadratic
@@ -76,23 +76,31 @@ def rational_antiderivative(n2, n1, n0, c3, r, s, q, V):
     ----------
     n2, n1, n0 : (m,) ndarray -- numerator coefficients.
     c3, r, s, q : (m,) ndarray -- from :func:`cubic_factor`.
-    V : (m,) ndarray -- where to evaluate.
+
+    Returns
+    -------
+    G : callable, ``G(V)`` for (m,) V -- the coefficients are computed once
+        here, so evaluating G at several speeds costs only the logarithms.
     """
     A = ((n2 * r + n1) * r + n0) / ((r + s) * r + q)
     C = n2 - A
-    E = n1 - A * s + r * C
     h = 0.5 * s
     w2 = q - h * h
-    K = E - C * h
-    quad = V * (V + s) + q
+    K = (n1 - A * s + r * C - C * h) / c3   # (E - C h) / c3
+    A3, C3 = A / c3, 0.5 * C / c3
     w = np.sqrt(np.abs(w2))
-    tail = np.arctan((V + h) / w) / w
     real = ~(w2 > 0)
-    if np.any(real):  # a real pair of roots: the logarithmic form
-        tail = np.where(real, 0.5 / w * np.log(np.abs((V + h - w) / (V + h + w))), tail)
-    # A = 0 where the numerator shares the root (Delta = 0 with V = r = 0).
-    pole = np.where(A == 0, 0.0, A * np.log(np.abs(V - r)))
-    return (pole + 0.5 * C * np.log(np.abs(quad)) + K * tail) / c3
+    any_real = bool(np.any(real))
+    pole_free = A == 0  # the numerator shares the root (Delta = 0 with V = r = 0)
+
+    def G(V):
+        tail = np.arctan((V + h) / w) / w
+        if any_real:  # a real pair of roots: the logarithmic form
+            tail = np.where(real, 0.5 / w * np.log(np.abs((V + h - w) / (V + h + w))), tail)
+        pole = np.where(pole_free, 0.0, A3 * np.log(np.abs(V - r)))
+        return pole + C3 * np.log(np.abs(V * (V + s) + q)) + K * tail
+
+    return G
 
 
 def log1p_ratio(z):

@@ -160,8 +160,7 @@ def closed_antiderivative(law, P, M, omega, v_max):
     c2 = P.B * P.Delta
     ok = _cubic_positive(P.B, c2, c1, c0, v_max)
     r, s, q = cubic_factor(P.B, c2, c1, c0, -P.Delta)
-    n2, n1 = M * p, M * c
-    return (lambda v: rational_antiderivative(n2, n1, 0.0, P.B, r, s, q, v)), ok
+    return rational_antiderivative(M * p, M * c, 0.0, P.B, r, s, q), ok
 
 
 def coast_closed(law, P, M, omega, v_hi, v_lo):
