@@ -93,12 +93,12 @@ def time_simulate(p, spin, repeat):
     return min(times), float(np.median(times)), out
 
 
-def time_reference(p, v_opt, spin, m, rtol):
+def time_reference(p, v_opt, spin, m, rtol, method="DOP853"):
     """Wall time [s] of a Python loop of reference_mission over the first m rows."""
     t0 = time.perf_counter()
     for i in range(m):
         reference_mission(row(p, i), V_opt=float(v_opt[i]), spin=spin, engine="matched",
-                          rtol=rtol)
+                          rtol=rtol, method=method)
     return time.perf_counter() - t0
 
 
@@ -157,18 +157,20 @@ def main(argv=None):
         best, med, out = time_simulate(p, spin, args.repeat)
         rate = n / best
         n_ok = int((out.status == "ok").sum())
-        t_ref = time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6)
-        ref_rate = ref_n / t_ref
-        ratio = rate / ref_rate
         dev = max_rel_dev(p, out, spin, min(n_acc, n))
         print(f"spin={spin!r}, engine='matched'")
         print(f"  vectorised : {rate:12,.0f} missions/s  (best {best:.3f} s, median {med:.3f} s "
               f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {TARGETS[spin]:.0e}: "
               f"{verdict(rate, TARGETS[spin])}")
-        print(f"  solve_ivp  : {ref_rate:12,.1f} missions/s  (loop of {ref_n} rows, "
-              f"rtol 1e-6, {t_ref:.2f} s)")
-        print(f"  ratio      : {ratio:12,.0f} x   target {TARGET_RATIO:,.0f} x: "
-              f"{verdict(ratio, TARGET_RATIO)}")
+        # Two baselines: DOP853 (what our tight reference uses) and RK45, solve_ivp's
+        # default method, both at rtol 1e-6 with event location.
+        for method in ("DOP853", "RK45"):
+            t_ref = time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6, method)
+            ref_rate = ref_n / t_ref
+            ratio = rate / ref_rate
+            print(f"  solve_ivp {method:6s}: {ref_rate:9,.1f} missions/s  (loop of {ref_n} rows, "
+                  f"rtol 1e-6, {t_ref:.2f} s); ratio {ratio:8,.0f} x   target "
+                  f"{TARGET_RATIO:,.0f} x: {verdict(ratio, TARGET_RATIO)}")
         print(f"  accuracy   : max |L_tot - ref| / ref = {dev:.2e} over {min(n_acc, n)} rows "
               "(reference rtol 1e-11; contract 1e-6)")
     del p, out

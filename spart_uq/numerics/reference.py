@@ -51,13 +51,13 @@ class _Traj:
         return (self.p["k_rot"] * R * self.p["D"] / 2.0 - self.mu * F) / self.inertia(M)
 
 
-def _run(fun, y0, t_span, events, rtol):
-    sol = solve_ivp(fun, t_span, y0, method="DOP853", rtol=rtol, atol=1e-12 * rtol / 1e-11,
+def _run(fun, y0, t_span, events, rtol, method):
+    sol = solve_ivp(fun, t_span, y0, method=method, rtol=rtol, atol=1e-12 * rtol / 1e-11,
                     events=events, dense_output=False)
     return sol
 
 
-def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol):
+def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol, method="DOP853"):
     """Integrate y = (V, x, omega, M, t) until V = V_stop, M = M_stop or t = t_max.
 
     thrust: None (coast), 'matched' (dV = 0, R from (1)) or a fixed R [N].
@@ -74,7 +74,7 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol):
             events[-1].direction = -1  # the spin falling through 0
         for e in events:
             e.terminal = True
-        sol = _run(fun, y, (t, t_max), events, rtol)
+        sol = _run(fun, y, (t, t_max), events, rtol, method)
         y, t = list(sol.y[:, -1]), sol.t[-1]
         hit = [len(te) > 0 for te in sol.t_events]
         if hit[0] or hit[1] or sol.status == 0 or t >= t_max:
@@ -117,7 +117,7 @@ def _rhs(tr, thrust, frozen):
 
 
 def reference_mission(params, *, V_opt, spin="constant", engine="matched", gravity=True,
-                      rtol=1e-11):
+                      rtol=1e-11, method="DOP853"):
     """One trajectory through MODEL.md's mission, integrated in time with solve_ivp.
 
     Parameters
@@ -125,7 +125,9 @@ def reference_mission(params, *, V_opt, spin="constant", engine="matched", gravi
     params : dict -- every input of :func:`spart_uq.simulate` as a float (I optional).
     V_opt : float -- the optimal speed [m/s] (from the vectorised solver's rule).
     spin, engine, gravity : as :func:`spart_uq.simulate`.
-    rtol : float -- relative tolerance of DOP853.
+    rtol : float -- relative tolerance.
+    method : str -- solve_ivp's method; DOP853 (default) suits tight tolerances,
+        'RK45' is solve_ivp's own default.
 
     Returns
     -------
@@ -137,22 +139,22 @@ def reference_mission(params, *, V_opt, spin="constant", engine="matched", gravi
     big, M0, M1 = 1e6, p["M0"], p["M0"] - p["M_ch"]
     y0 = [p["V_ent"], 0.0, w0, M0]
     if p["M_ch"] <= 0:
-        y, _ = _segment(tr, y0, 0.0, None, -1.0, 0.0, big, rtol)
+        y, _ = _segment(tr, y0, 0.0, None, -1.0, 0.0, big, rtol, method)
         return dict(L_in=y[1], L_vopt=y[1], L_ps=0.0, L_v0=0.0, L_tot=y[1], T_ps=0.0,
                     omega_end=tr.omega(0.0, M0, y[2]) if spin != "none" else 0.0)
-    y1, t1 = (_segment(tr, y0, 0.0, None, -1.0, V_opt, big, rtol)
+    y1, t1 = (_segment(tr, y0, 0.0, None, -1.0, V_opt, big, rtol, method)
               if p["V_ent"] > V_opt else (y0, 0.0))
-    y_in, _ = _segment(tr, y1, t1, None, -1.0, 0.0, big, rtol)
+    y_in, _ = _segment(tr, y1, t1, None, -1.0, 0.0, big, rtol, method)
     if engine == "constant_thrust":
         yb, tb = _segment(tr, y1, t1, p["R"], -1.0, -1.0, t1 + p["M_ch"] * p["I_sp"] / p["R"],
-                          rtol)
+                          rtol, method)
     else:
         yb, tb = y1, t1
         if y1[0] < V_opt:  # climb at full thrust R
-            yb, tb = _segment(tr, y1, t1, p["R"], M1, V_opt, big, rtol)
+            yb, tb = _segment(tr, y1, t1, p["R"], M1, V_opt, big, rtol, method)
         if yb[3] > M1 + 1e-9 * M0:
-            yb, tb = _segment(tr, yb, tb, "matched", M1, -1.0, big, rtol)
-    y3, _ = _segment(tr, yb, tb, None, -1.0, 0.0, big, rtol)
+            yb, tb = _segment(tr, yb, tb, "matched", M1, -1.0, big, rtol, method)
+    y3, _ = _segment(tr, yb, tb, None, -1.0, 0.0, big, rtol, method)
     L_vopt = y1[1]
     return dict(L_in=y_in[1], L_vopt=L_vopt, L_ps=yb[1] - y1[1], L_v0=y3[1] - yb[1],
                 L_tot=y3[1], T_ps=tb - t1,
