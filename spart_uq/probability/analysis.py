@@ -13,6 +13,8 @@ from . import sobol_analysis
 from .sampling import bootstrap_rng, unit_problem
 
 GAIN_BAND = (0.08, 0.10)  # the paper's claimed spin gain, 8-10 %
+BOOTSTRAP_MAX = 1_000_000  # values up to which summary intervals are bootstrapped
+_BOOT_BLOCK = 4_000_000    # resampled values held at once (32 MB)
 INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
 
@@ -76,9 +78,11 @@ def _require_finite(output, Y):
 def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
     """Statistics of one output: n, mean, sd, 5/50/95 % quantiles with intervals.
 
-    Intervals: bootstrap percentile intervals (``num_resamples`` replicates)
-    for up to 20,000 values; beyond, the mean's normal interval and the
-    distribution-free order-statistic interval of each quantile.  For the
+    Intervals: bootstrap percentile intervals (``num_resamples`` replicates,
+    drawn in blocks so memory stays bounded) for up to BOOTSTRAP_MAX values;
+    beyond, the mean's normal interval and the distribution-free
+    order-statistic interval of each quantile, which a bootstrap of that
+    size would only reproduce at great cost.  For the
     spin gain G also P(8 % <= G <= 10 %) and P(G < 0) with Wilson intervals.
     Returns a tidy DataFrame: output, statistic, value, low, high.
     """
@@ -91,7 +95,7 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
     point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
              **{k: np.quantile(v, q) for k, q in qs.items()}}
-    ci = _bootstrap(v, qs, conf_level, num_resamples, seed) if v.size <= 20_000 \
+    ci = _bootstrap(v, qs, conf_level, num_resamples, seed) if v.size <= BOOTSTRAP_MAX \
         else _asymptotic(v, qs, z, point)
     rows += [(output, k, point[k], *ci.get(k, (np.nan, np.nan))) for k in point]
     if output == "G":
@@ -103,12 +107,17 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
 
 def _bootstrap(v, qs, conf_level, num_resamples, seed):
     rng = bootstrap_rng(seed, 3, v.size)
-    idx = rng.integers(0, v.size, size=(num_resamples, v.size))
-    res = v[idx]
+    per_block = max(1, _BOOT_BLOCK // v.size)
+    means, quants = [], []
+    for start in range(0, num_resamples, per_block):
+        res = v[rng.integers(0, v.size, size=(min(per_block, num_resamples - start), v.size))]
+        means.append(res.mean(axis=1))
+        quants.append(np.quantile(res, list(qs.values()), axis=1).T)
+    means, quants = np.concatenate(means), np.concatenate(quants)
     tail = (1 - conf_level) / 2
-    out = {"mean": tuple(np.quantile(res.mean(axis=1), [tail, 1 - tail]))}
-    for k, q in qs.items():
-        out[k] = tuple(np.quantile(np.quantile(res, q, axis=1), [tail, 1 - tail]))
+    out = {"mean": tuple(np.quantile(means, [tail, 1 - tail]))}
+    for j, k in enumerate(qs):
+        out[k] = tuple(np.quantile(quants[:, j], [tail, 1 - tail]))
     return out
 
 
