@@ -75,7 +75,7 @@ class State:
 
 @dataclass(frozen=True)
 class Law:
-    """The model options of one call: spin law and whether I is given."""
+    """The model options of one call: the spin law and whether gravity acts."""
 
     spin: str       # none | constant | routh | dynamic
     gravity: bool

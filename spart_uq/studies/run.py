@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -58,7 +58,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     if chunk_rows is not None:
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
-        study = _replace(study, chunk_rows=chunk_rows)
+        study = replace(study, chunk_rows=chunk_rows)
     out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
     _prepare(out_dir)
     result = StudyResult(study, out_dir)
@@ -80,11 +80,6 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     except OSError as e:  # tables and chunks are on disk already
         raise ExecutionError(f"cannot write the report in {out_dir}: {e.strerror or e}") from None
     return result
-
-
-def _replace(study, **kw):
-    from dataclasses import replace
-    return replace(study, **kw)
 
 
 def _prepare(out_dir):
