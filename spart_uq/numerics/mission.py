@@ -5,7 +5,7 @@ import numpy as np
 
 from .. import model
 from .phases import (NEG_THRUST, NO_STOP, State, burn_closed, burn_matched, burn_thrust,
-                     closed_antiderivative, climb, coast, where_rows)
+                     closed_antiderivative, climb, coast, rational_coefficients, where_rows)
 
 #: Codes of the ``status`` column.
 STATUS = ("ok", NO_STOP, NEG_THRUST)
@@ -32,8 +32,6 @@ def v_opt_numeric(law, P):
     is the quartic -pB V^4 - 2cB V^3 + (p F0 - c B Delta) V^2 + 2p F0 Delta V
     + c F0 Delta = 0, solved by Newton's method from sqrt(F0/B).
     """
-    from .phases import rational_coefficients
-
     if law.spin == "none":
         return model.v_opt_poncelet(P.F0, P.B)
     omega = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)

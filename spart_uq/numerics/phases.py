@@ -379,8 +379,7 @@ def burn_matched(law, P, st, M_start, M_stop):
     ok = np.ones(M_start.shape, bool)
     fixed = _fixed_spin_in_burn(law, P, st)
     if law.spin == "dynamic":
-        kappa = P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
-        falling = (st.omega > 0) & (kappa <= P.mu) & (P.gs >= 0)
+        falling = (st.omega > 0) & _spin_cannot_rise_in_burn(P)
         if np.any(falling):
             idx = np.flatnonzero(falling)
             s1, M1 = _burn_spin_down(law, P.take(idx), st.take(idx), M_start[idx])
@@ -411,8 +410,17 @@ def _fixed_spin_in_burn(law, P, st):
         return np.ones(st.V.shape, bool)
     if law.spin == "routh":
         return np.isnan(P.I)  # default I = a mu M gives omega = V/a
+    return (st.omega <= 0) & _spin_cannot_rise_in_burn(P)
+
+
+def _spin_cannot_rise_in_burn(P):
+    """Rows where the net moment of (2)-(4) is negative throughout a matched burn.
+
+    With R = (F - M g s)/(1 - k_rot) the moment is F (kappa - mu) - kappa M g s,
+    kappa = k_rot D / (2 (1 - k_rot)): negative whenever kappa <= mu and g s >= 0.
+    """
     kappa = P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
-    return (st.omega <= 0) & (kappa <= P.mu) & (P.gs >= 0)
+    return (kappa <= P.mu) & (P.gs >= 0)
 
 
 def burn_thrust(law, P, st, M_start, T_burn):

@@ -8,7 +8,7 @@ import pandas as pd
 
 from .. import model
 from ..numerics import simulate
-from ..probability.gain import spin_gain
+from ..probability.gain import GAS_INPUTS, spin_gain
 from ..probability.sampling import random_rows
 
 
@@ -67,8 +67,8 @@ class Evaluator:
         elif self.needs_gain:
             res = spin_gain(inputs, **self.gain, **self.model)
         else:
-            res = simulate({k: v for k, v in inputs.items()
-                            if k not in ("k_gas", "nu", "alpha_crit")}, **self.model)
+            res = simulate({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
+                           **self.model)
         head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
         if self.design is not None:  # the unit-cube point, to re-analyse with SALib
             head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from . import figures as fg  # noqa: E402
-from .config import canonical  # noqa: E402
+from .config import TABLE1_ROWS, canonical  # noqa: E402
 from .table1 import PAPER, TOLERANCE  # noqa: E402
 
 PACKAGES = ("spart_uq", "numpy", "scipy", "SALib", "pandas", "seaborn", "joblib", "pyarrow")
@@ -119,7 +119,6 @@ def _table1_section(result, figs):
 
 def _paper_points(rows):
     """The paper's V_ent, L_in and L_tot per M_ch for Table 1 ``rows`` (long format)."""
-    from .config import TABLE1_ROWS
     out = []
     for r in rows:
         M0, M_ch, V_ent = TABLE1_ROWS[int(r)]
