@@ -206,6 +206,11 @@ def _check_range(name, value):
     """Raise ValueError naming ``name`` if any element is outside BOUNDS[name]."""
     lo, hi, lo_inc, hi_inc = BOUNDS[name]
     v = np.asarray(value, dtype=float)
+    if v.size:  # the common case, all valid, in two reductions (NaN fails both tests)
+        v_min, v_max = v.min(), v.max()
+        if (v_min > lo or (lo_inc and v_min == lo)) and (v_max < hi or (hi_inc and v_max == hi)) \
+                and np.isfinite(v_max) and np.isfinite(v_min):
+            return
     bad = ~np.isfinite(v) | (v < lo) | (v > hi)
     if not lo_inc:
         bad |= v == lo

@@ -111,6 +111,15 @@ def test_scalars_and_length_one_broadcast():
     assert len(out) == 3 and (out.status == "ok").all()
 
 
+@pytest.mark.parametrize("chunk_size", [1, 2, 8192])
+def test_length_one_array_is_a_scalar_in_every_block(chunk_size):
+    # a (1,) input once reached only the first block (IndexError in the next)
+    F0 = [2.6e4, 2.7e4, 2.8e4, 2.9e4, 3.0e4]
+    one = simulate({"F0": F0, "B": [11.0]}, chunk_size=chunk_size)
+    scalar = simulate({"F0": F0, "B": 11.0})
+    pd.testing.assert_frame_equal(one, scalar)
+
+
 # --------------------------------------------------------------------------
 # Values: finiteness and ranges
 # --------------------------------------------------------------------------

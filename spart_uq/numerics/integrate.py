@@ -36,71 +36,129 @@ def rk4(rhs, s0, s1, y0, n):
     return y
 
 
-def cubic_factor(c3, c2, c1, c0, r0, iterations=6):
-    """Factor c3 V^3 + c2 V^2 + c1 V + c0 = c3 (V - r)(V^2 + s V + q), row by row.
+def cubic_factor(a2, a1, a0, r0, iterations=3):
+    """Factor the monic cubic V^3 + a2 V^2 + a1 V + a0 = (V - r)(V^2 + s V + q), row by row.
 
-    The real root r is found by Newton's method from ``r0`` (for the SPART drag
-    cubic the root is near -Delta, exact without gravity); the quadratic factor
-    follows by synthetic division.
+    A real root r by Newton's method from ``r0`` (for the SPART drag cubic the
+    root is near -Delta, exact without gravity, and three steps reach it to
+    rounding); rows whose last step is not yet at rounding level -- a start
+    outside the root's basin, only for extreme inputs -- take the
+    trigonometric/Cardano root instead (:func:`_cubic_root_closed`).  Each
+    row's root depends on that row alone.  The quadratic factor follows by
+    synthetic division.
 
     Parameters
     ----------
-    c3, c2, c1, c0, r0 : (m,) ndarray -- real coefficients (c3 != 0), start value.
+    a2, a1, a0, r0 : ndarray, broadcasting together -- real coefficients, start value.
+    iterations : int -- Newton steps before the convergence test.
 
     Returns
     -------
-    r, s, q : (m,) ndarray
+    r, s, q : ndarray, of the broadcast shape
     """
-    a2, a1, a0 = c2 / c3, c1 / c3, c0 / c3
-    r = r0
-    # A fixed count (the drag cubic converges in 3-4 from -Delta), so that each
-    # row's root does not depend on the other rows of the block.
+    a2, a1, a0, r = np.broadcast_arrays(a2, a1, a0, r0)
+    two_a2 = 2.0 * a2
     for _ in range(iterations):
-        f = ((r + a2) * r + a1) * r + a0
-        df = (3.0 * r + 2.0 * a2) * r + a1
-        r = r - f / np.where(df != 0, df, 1.0)
+        # no guard for f' = 0: the step is then inf or NaN and the row is "slow"
+        step = (((r + a2) * r + a1) * r + a0) / ((3.0 * r + two_a2) * r + a1)
+        r = r - step
+    scale = np.abs(r) + np.abs(a2) + np.sqrt(np.abs(a1))
+    slow = ~(np.abs(step) <= 1e-10 * scale)  # NaN counts as slow
+    if np.any(slow):  # quadratic convergence has not set in: take the closed form
+        r = r.copy()
+        r[slow] = _cubic_root_closed(a2[slow], a1[slow], a0[slow])
     s = a2 + r
     q = a1 + r * s
     return r, s, q
 
 
-def rational_antiderivative(n2, n1, n0, c3, r, s, q):
-    """An antiderivative of (n2 V^2 + n1 V + n0) / (c3 (V - r)(V^2 + s V + q)).
+def _cubic_root_closed(a2, a1, a0, polish=2):
+    """A real root of V^3 + a2 V^2 + a1 V + a0 by Cardano / Viete, then Newton-polished.
+
+    With V = t - a2/3 the cubic is t^3 + P t + Q; one real root (disc > 0) is
+    u - P/(3u), u = cbrt(-Q/2 - sign(Q) sqrt(disc)) (no cancellation); three
+    (disc <= 0) the largest, 2 sqrt(-P/3) cos(acos(3Q/(2P) sqrt(-3/P))/3).
+    """
+    t0 = a2 / 3.0
+    P = a1 - a2 * t0
+    Q = (2.0 * t0 * t0 - a1) * t0 + a0
+    disc = 0.25 * Q * Q + (P / 3.0) ** 3
+    one = disc > 0
+    u = np.cbrt(-0.5 * Q - np.where(Q >= 0, 1.0, -1.0) * np.sqrt(np.where(one, disc, 0.0)))
+    t_one = u - P / (3.0 * np.where(u != 0, u, 1.0))
+    m = 2.0 * np.sqrt(np.maximum(-P / 3.0, 0.0))
+    cos3 = np.clip(4.0 * Q / np.where(m != 0, m ** 3, 1.0), -1.0, 1.0)  # -cos(3 theta)
+    t_three = m * np.cos(np.arccos(-cos3) / 3.0)
+    r = np.where(one, t_one, t_three) - t0
+    for _ in range(polish):
+        f = ((r + a2) * r + a1) * r + a0
+        df = (3.0 * r + 2.0 * a2) * r + a1
+        r = r - f / np.where(df != 0, df, 1.0)
+    return r
+
+
+class RationalAntiderivative:
+    """An antiderivative G of (n2 V^2 + n1 V + n0) / (c3 (V - r)(V^2 + s V + q)), row by row.
 
     Partial fractions: A/(V - r) + (C V + E)/(V^2 + s V + q), with
     A = N(r)/(r^2 + s r + q), C = n2 - A, E = n1 - A s + r C; the quadratic
     part gives (C/2) ln(V^2 + sV + q) and an arctangent (complex roots) or a
-    logarithm (real roots).  Valid on any interval free of roots.
-
-    Parameters
-    ----------
-    n2, n1, n0 : (m,) ndarray -- numerator coefficients.
-    c3, r, s, q : (m,) ndarray -- from :func:`cubic_factor`.
-
-    Returns
-    -------
-    G : callable, ``G(V)`` for (m,) V -- the coefficients are computed once
-        here, so evaluating G at several speeds costs only the logarithms.
+    logarithm (real roots).  Valid on any interval free of roots.  The
+    coefficients are computed once, so each evaluation costs three logarithms
+    or arctangents.  Arrays of any shape (e.g. (2, m): two masses) broadcast.
     """
-    A = ((n2 * r + n1) * r + n0) / ((r + s) * r + q)
-    C = n2 - A
-    h = 0.5 * s
-    w2 = q - h * h
-    K = (n1 - A * s + r * C - C * h) / c3   # (E - C h) / c3
-    A3, C3 = A / c3, 0.5 * C / c3
-    w = np.sqrt(np.abs(w2))
-    real = ~(w2 > 0)
-    any_real = bool(np.any(real))
-    pole_free = A == 0  # the numerator shares the root (Delta = 0 with V = r = 0)
 
-    def G(V):
-        tail = np.arctan((V + h) / w) / w
-        if any_real:  # a real pair of roots: the logarithmic form
-            tail = np.where(real, 0.5 / w * np.log(np.abs((V + h - w) / (V + h + w))), tail)
-        pole = np.where(pole_free, 0.0, A3 * np.log(np.abs(V - r)))
-        return pole + C3 * np.log(np.abs(V * (V + s) + q)) + K * tail
+    def __init__(self, n2, n1, n0, c3, r, s, q):
+        A = ((n2 * r + n1) * r + n0) / ((r + s) * r + q)
+        C = n2 - A
+        self.h = 0.5 * s
+        w2 = q - self.h * self.h
+        self.w = w = np.sqrt(np.abs(w2))
+        self.inv_w = 1.0 / w
+        self.K = (n1 - A * s + r * C - C * self.h) / (c3 * w)   # (E - C h) / (c3 w)
+        self.A3, self.C3 = A / c3, 0.5 * C / c3
+        self.r, self.s, self.q = r, s, q
+        self.real = ~(w2 > 0)
+        self.any_real = bool(np.any(self.real))
+        self.pole_free = A == 0  # the numerator shares the root (Delta = 0 with V = r = 0)
+        self.any_pole_free = bool(np.any(self.pole_free))
 
-    return G
+    def part(self, i):
+        """The antiderivative of the rows ``[i]`` of every coefficient array."""
+        out = object.__new__(type(self))
+        for k, v in vars(self).items():
+            out.__dict__[k] = v[i] if isinstance(v, np.ndarray) else v
+        out.any_real = bool(np.any(out.real))
+        out.any_pole_free = bool(np.any(out.pole_free))
+        return out
+
+    def __call__(self, V):
+        u = V + self.h
+        tail = self.K * np.arctan(u * self.inv_w)
+        if self.any_real:  # a real pair of roots: the logarithmic form
+            tail = np.where(self.real,
+                            0.5 * self.K * np.log(np.abs((u - self.w) / (u + self.w))), tail)
+        pole = self.A3 * np.log(np.abs(V - self.r))
+        if self.any_pole_free:
+            pole = np.where(self.pole_free, 0.0, pole)
+        return pole + self.C3 * np.log(np.abs(V * (V + self.s) + self.q)) + tail
+
+    def at_zero(self):
+        """G(0), with the terms that vanish at V = 0 left out."""
+        tail = self.K * np.arctan(self.h * self.inv_w)
+        if self.any_real:
+            tail = np.where(self.real, 0.5 * self.K * np.log(np.abs((self.h - self.w)
+                                                                   / (self.h + self.w))), tail)
+        pole = self.A3 * np.log(np.abs(self.r))
+        if self.any_pole_free:
+            pole = np.where(self.pole_free, 0.0, pole)
+        return pole + self.C3 * np.log(np.abs(self.q)) + tail
+
+
+def rational_antiderivative(n2, n1, n0, c3, r, s, q):
+    """G(V), an antiderivative of N(V) / (c3 (V - r)(V^2 + s V + q)): see
+    :class:`RationalAntiderivative`; r, s, q from :func:`cubic_factor`."""
+    return RationalAntiderivative(n2, n1, n0, c3, r, s, q)
 
 
 def log1p_ratio(z):

@@ -77,24 +77,28 @@ def solve(law, engine, P):
 
 
 def _solve_closed(law, engine, P):
-    """Closed-form missions: fixed spin rule, alpha = 0, matched engine, entry >= V_opt."""
-    M0, M1 = P.M0, P.M0 - P.M_ch
+    """Closed-form missions: fixed spin rule, alpha = 0, matched engine, entry >= V_opt.
+
+    The two coasting masses (entry M0 and burnt-out M0 - M_ch) share one
+    antiderivative over a stacked (2, m) axis.
+    """
     engine_on = P.M_ch > 0
     omega = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)
-    G0, ok0 = closed_antiderivative(law, P, M0, omega, P.V_ent)
-    G1, ok1 = closed_antiderivative(law, P, M1, omega, P.V_opt)
-    top, zero = G0(P.V_ent), G0(0.0)
-    L_in = top - zero
-    L_vopt = np.where(engine_on, top - G0(P.V_opt), L_in)
-    L_ps, T_ps, ok_b = burn_closed(law, P, omega, M0, M1)
+    M = np.stack((P.M0, P.M0 - P.M_ch))
+    top = np.stack((P.V_ent, P.V_opt))      # where the coast at each mass starts
+    G, ok = closed_antiderivative(law, P, M, omega, top)
+    g_top, g_zero = G(top), G.at_zero()
+    L_in = g_top[0] - g_zero[0]
+    L_vopt = np.where(engine_on, g_top[0] - G.part(0)(P.V_opt), L_in)
+    L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
     L_ps, T_ps = np.where(engine_on, L_ps, 0.0), np.where(engine_on, T_ps, 0.0)
-    L_v0 = np.where(engine_on, G1(P.V_opt) - G1(0.0), 0.0)
+    L_v0 = np.where(engine_on, g_top[1] - g_zero[1], 0.0)
     status = np.zeros(P.F0.shape, np.int8)
     status[engine_on & ~ok_b] = STATUS.index(NEG_THRUST)
-    status[~ok0 | (engine_on & ~ok1)] = STATUS.index(NO_STOP)
+    status[~ok[0] | (engine_on & ~ok[1])] = STATUS.index(NO_STOP)
     omega_end = omega if law.spin == "constant" else np.zeros_like(P.F0)
     return {"L_in": L_in, "L_vopt": L_vopt, "L_ps": L_ps, "L_v0": L_v0,
-            "L_tot": L_vopt + L_ps + L_v0, "T_ps": T_ps, "V_opt": P.V_opt.copy(),
+            "L_tot": L_vopt + L_ps + L_v0, "T_ps": T_ps, "V_opt": P.V_opt,
             "omega_end": omega_end.copy(), "status": status}
 
 

@@ -125,18 +125,28 @@ def rational_coefficients(law, P, M, omega):
 # --------------------------------------------------------------------------
 
 def _cubic_positive(c3, c2, c1, c0, v_hi):
-    """True where c3 V^3 + c2 V^2 + c1 V + c0 > 0 on all of (0, v_hi] (c3 > 0).
+    """True where c3 V^3 + c2 V^2 + c1 V + c0 > 0 on all of (0, v_hi] (c3 > 0, c2 >= 0).
 
+    With c0 > 0 and c1 >= 0 every coefficient is >= 0 and the cubic is positive
+    for V > 0: the usual case (drag well above the weight), decided in two
+    comparisons.  Otherwise the value at v_hi and at the local minimum decide.
     c0 = 0 is a root at V = 0 shared with the depth integrand (Delta = 0): the
     drag then stays above the weight near rest iff Q/V -> c1 > 0.
     """
+    ok = (c0 > 0) & (c1 >= 0)
+    if ok.all():
+        return ok
+    hard = ~ok
+    c3, c2, c1, c0, v_hi = (np.broadcast_to(v, ok.shape)[hard]
+                            for v in (c3, c2, c1, c0, v_hi))
     Q = lambda v: ((c3 * v + c2) * v + c1) * v + c0  # noqa: E731
-    ok = ((c0 > 0) | ((c0 == 0) & (c1 > 0))) & (Q(v_hi) > 0)
+    fine = ((c0 > 0) | ((c0 == 0) & (c1 > 0))) & (Q(v_hi) > 0)
     disc = c2 * c2 - 3.0 * c3 * c1
     sq = np.sqrt(np.maximum(disc, 0.0))
     v_min = (-c2 + sq) / (3.0 * c3)            # the local minimum of the cubic
     inside = (disc > 0) & (v_min > 0) & (v_min < v_hi)
-    return ok & ~(inside & (Q(np.clip(v_min, 0.0, None)) <= 0))
+    ok[hard] = fine & ~(inside & (Q(np.clip(v_min, 0.0, None)) <= 0))
+    return ok
 
 
 def closed_antiderivative(law, P, M, omega, v_max):
@@ -145,7 +155,9 @@ def closed_antiderivative(law, P, M, omega, v_max):
     Spin 'none' (Poncelet): G = M/(2B) ln(F0' + B V^2), F0' = F0 - M g sin(theta).
     Otherwise dx/dV = M V (pV + c) / Q(V) with the cubic
     Q = (F0 + BV^2)(V + Delta) - M g sin(theta) (pV + c), integrated by partial
-    fractions.  The depth from v_hi down to v_lo is G(v_hi) - G(v_lo).
+    fractions.  The depth from v_hi down to v_lo is G(v_hi) - G(v_lo).  M and
+    v_max may carry a leading axis (several masses per row), P's arrays
+    broadcast against it.
 
     Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
     """
@@ -153,14 +165,33 @@ def closed_antiderivative(law, P, M, omega, v_max):
     if law.spin == "none":
         F0p = P.F0 - M * gs
         ok = F0p > 0
-        F0p = np.where(ok, F0p, P.F0)
-        return (lambda v: M / (2.0 * P.B) * np.log(F0p + P.B * v * v)), ok
+        return PonceletAntiderivative(M, P.B, np.where(ok, F0p, P.F0)), ok
     p, c = rational_coefficients(law, P, M, omega)
-    c1, c0 = P.F0 - M * gs * p, P.F0 * P.Delta - M * gs * c
-    c2 = P.B * P.Delta
-    ok = _cubic_positive(P.B, c2, c1, c0, v_max)
-    r, s, q = cubic_factor(P.B, c2, c1, c0, -P.Delta)
+    Mgs = M * gs
+    c1, c0 = P.F0 - Mgs * p, P.F0 * P.Delta - Mgs * c
+    ok = _cubic_positive(P.B, P.B * P.Delta, c1, c0, v_max)
+    # Newton's first step from -Delta (the root without gravity) in closed form:
+    # Q(-Delta) = M g s (p Delta - c), Q'(-Delta) = B Delta^2 + c1.
+    r1 = -P.Delta - Mgs * (p * P.Delta - c) / (P.B * P.Delta * P.Delta + c1)
+    r, s, q = cubic_factor(P.Delta, c1 / P.B, c0 / P.B, r1, iterations=2)
     return rational_antiderivative(M * p, M * c, 0.0, P.B, r, s, q), ok
+
+
+class PonceletAntiderivative:
+    """G(V) = M/(2B) ln(F0' + B V^2), the depth antiderivative of a Poncelet coast."""
+
+    def __init__(self, M, B, F0p):
+        self.M, self.B, self.F0p = M, B, F0p
+
+    def part(self, i):
+        return PonceletAntiderivative(*(np.broadcast_to(v, self.M.shape)[i]
+                                        for v in (self.M, self.B, self.F0p)))
+
+    def __call__(self, V):
+        return self.M / (2.0 * self.B) * np.log(self.F0p + self.B * V * V)
+
+    def at_zero(self):
+        return self.M / (2.0 * self.B) * np.log(self.F0p)
 
 
 def coast_closed(law, P, M, omega, v_hi, v_lo):
@@ -316,7 +347,11 @@ def burn_closed(law, P, omega, M_start, M_stop):
     Returns (L_ps [m], T_ps [s], ok); ok is False where R would be negative.
     """
     V = P.V_opt
-    F = drag(law, P, V, spin_of(law, P, V, M_start, omega), 0.0)
+    if law.spin == "none":
+        F = model.poncelet_drag(V, P.F0, P.B)
+    else:  # alpha = 0: the attenuation factor is exactly 1
+        F = model.spin_drag(V, spin_of(law, P, V, M_start, omega), 0.0, P.F0, P.B, P.a,
+                            P.b, P.Delta, 0.0, P.b1, P.omega1)
     net0 = F - M_start * P.gs
     ok = net0 > 0
     net0 = np.where(ok, net0, 1.0)

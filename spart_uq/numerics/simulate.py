@@ -62,11 +62,15 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
     cols, n = _broadcast(inputs)
     _check_values(cols, law, engine, given_I=_has_I(inputs))
+    _derive(cols, law)
     values = np.empty((len(OUTPUTS), n))
     codes = np.empty(n, dtype=np.int8)
+    # scalar columns as one read-only view of a block's length, sliced per block
+    cols = {k: (v if v.ndim else np.broadcast_to(v, (min(chunk_size, n),)))
+            for k, v in cols.items()}
     for i in range(0, n, chunk_size):
         j = min(i + chunk_size, n)
-        block = {k: (v[i:j] if v.ndim else np.broadcast_to(v, (j - i,))) for k, v in cols.items()}
+        block = {k: (v[i:j] if v.shape[0] == n else v[:j - i]) for k, v in cols.items()}
         res = _solve_block(law, engine, rule, block)
         for row, k in enumerate(OUTPUTS):
             values[row, i:j] = res[k]
@@ -77,12 +81,21 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     return frame
 
 
+def _derive(cols, law):
+    """Add the per-row quantities derived from inputs alone, on whole columns.
+
+    ``mu`` (friction arm, Eq. (3)) and ``gs`` (g sin theta) are elementwise in
+    the inputs, so computing them before the split into blocks changes no row's
+    value, and a nominal (scalar) column costs one evaluation instead of one per row.
+    """
+    cols["mu"] = model.friction_arm(cols["mu0"], cols["D"], np.deg2rad(cols["beta_deg"]))
+    cols["gs"] = (model.G_EARTH * np.sin(np.deg2rad(cols["theta_deg"])) if law.gravity
+                  else np.zeros_like(cols["F0"]))
+
+
 def _solve_block(law, engine, rule, cols):
-    """Derived per-row quantities, then the mission solver, for one block."""
+    """V_opt by the chosen rule, then the mission solver, for one block."""
     P = Rows(cols)
-    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
-    P["gs"] = (model.G_EARTH * np.sin(np.deg2rad(P.theta_deg)) if law.gravity
-               else np.zeros_like(P.F0))
     if isinstance(rule, float):
         P["V_opt"] = np.full_like(P.F0, rule)
     elif rule == "numeric":
@@ -146,7 +159,9 @@ def _broadcast(inputs):
         sizes = {k: a.shape[0] for k, a in arrays.items() if a.ndim == 1}
         raise ValueError(f"input arrays do not broadcast: lengths {sizes}") from None
     n = shape[0] if shape else 1
-    cols = {k: arrays.get(k, np.asarray(model.NOMINAL.get(k, np.nan), dtype=float))
+    # a length-1 array broadcasts like a scalar: held as 0-d, like the nominal values
+    cols = {k: arrays[k].reshape(()) if k in arrays and arrays[k].shape == (1,)
+            else arrays.get(k, np.asarray(model.NOMINAL.get(k, np.nan), dtype=float))
             for k in INPUTS}
     return cols, n
 
