@@ -36,6 +36,61 @@ def rk4(rhs, s0, s1, y0, n):
     return y
 
 
+def gauss_collocation(s):
+    """Gauss-Legendre collocation on [0, 1] with ``s`` nodes: (c, A, b).
+
+    c : (s,) nodes; b : (s,) quadrature weights (exact to degree 2s - 1);
+    A : (s, s) integration matrix, A[j, k] = integral from 0 to c[j] of the
+    k-th Lagrange basis polynomial -- the Butcher tableau of the s-stage Gauss
+    method, so that y(c_j) = y0 + h sum_k A[j, k] f_k.
+    """
+    x, w = np.polynomial.legendre.leggauss(s)
+    c, b = 0.5 * (x + 1.0), 0.5 * w
+    A = np.empty((s, s))
+    for k in range(s):
+        basis = np.polynomial.Polynomial.fromroots(np.delete(c, k))
+        prim = (basis / basis(c[k])).integ()
+        A[:, k] = prim(c) - prim(0.0)
+    return c, A, b
+
+
+def collocate(rhs, y0, h, table, iterations, guess=None):
+    """Fixed-point (Picard) iteration of Gauss collocation over one step of length h.
+
+    Solves y(c_j) = y0 + h sum_k A[j, k] f(c_j, y(c_j)) for the stage values by
+    ``iterations`` fixed-point sweeps from ``guess`` (default: y0 at every
+    node), which converges where h times the Lipschitz constant of f is small.
+
+    Parameters
+    ----------
+    rhs : callable ``rhs(Y) -> (s, m) ndarray`` -- f at the stage values Y (s, m)
+        (the nodes are the caller's: ``table[0]``).
+    y0 : (m,) ndarray -- start value.  h : (m,) ndarray -- step length.
+    table : (c, A, b) from :func:`gauss_collocation`.
+    iterations : int -- fixed-point sweeps.
+    guess : (s, m) ndarray, optional -- starting stage values.
+
+    Returns
+    -------
+    Y : (s, m) ndarray -- the stage values after the last sweep.
+    F : (s, m) ndarray -- f at Y (for the end-point quadrature with b).
+
+    The sums over k run in a fixed order, elementwise, so each row's result
+    depends on that row alone.
+    """
+    _, A, _ = table
+    s = A.shape[0]
+    Y = np.broadcast_to(y0, (s,) + np.shape(y0)) if guess is None else guess
+    F = rhs(Y)
+    for _ in range(iterations):
+        acc = A[:, :1] * F[0]
+        for k in range(1, s):
+            acc = acc + A[:, k:k + 1] * F[k]
+        Y = y0 + h * acc
+        F = rhs(Y)
+    return Y, F
+
+
 def cubic_factor(a2, a1, a0, r0, iterations=3):
     """Factor the monic cubic V^3 + a2 V^2 + a1 V + a0 = (V - r)(V^2 + s V + q), row by row.
 
@@ -49,14 +104,15 @@ def cubic_factor(a2, a1, a0, r0, iterations=3):
 
     Parameters
     ----------
-    a2, a1, a0, r0 : ndarray, broadcasting together -- real coefficients, start value.
+    a2, a1, a0 : ndarray -- real coefficients, broadcasting against r0.
+    r0 : ndarray -- start values, of the result's shape.
     iterations : int -- Newton steps before the convergence test.
 
     Returns
     -------
-    r, s, q : ndarray, of the broadcast shape
+    r, s, q : ndarray, of r0's shape
     """
-    a2, a1, a0, r = np.broadcast_arrays(a2, a1, a0, r0)
+    r = r0
     two_a2 = 2.0 * a2
     for _ in range(iterations):
         # no guard for f' = 0: the step is then inf or NaN and the row is "slow"
@@ -66,7 +122,7 @@ def cubic_factor(a2, a1, a0, r0, iterations=3):
     slow = ~(np.abs(step) <= 1e-10 * scale)  # NaN counts as slow
     if np.any(slow):  # quadratic convergence has not set in: take the closed form
         r = r.copy()
-        r[slow] = _cubic_root_closed(a2[slow], a1[slow], a0[slow])
+        r[slow] = _cubic_root_closed(*(np.broadcast_to(v, r.shape)[slow] for v in (a2, a1, a0)))
     s = a2 + r
     q = a1 + r * s
     return r, s, q
@@ -164,5 +220,6 @@ def rational_antiderivative(n2, n1, n0, c3, r, s, q):
 def log1p_ratio(z):
     """log(1 + z) / z with its limit 1 at z = 0, elementwise [-]."""
     z = np.asarray(z, dtype=float)
-    safe = np.where(np.abs(z) < 1e-12, 1.0, z)
-    return np.where(np.abs(z) < 1e-12, 1.0 - 0.5 * z, np.log1p(safe) / safe)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.log1p(z) / z  # log1p keeps tiny z accurate; only z = 0 is 0/0
+    return np.where(z == 0, 1.0, out)

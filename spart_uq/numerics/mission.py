@@ -4,8 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import model
-from .phases import (NEG_THRUST, NO_STOP, State, burn_closed, burn_matched, burn_thrust,
-                     closed_antiderivative, climb, coast, rational_coefficients, where_rows)
+from .phases import (NEG_THRUST, NO_STOP, Law, Rows, State, _spin_cannot_rise_in_burn,
+                     burn_closed, burn_matched, burn_thrust, closed_antiderivative, climb,
+                     coast, rational_coefficients, spin_down, spin_down_is_smooth,
+                     where_rows)
 
 #: Codes of the ``status`` column.
 STATUS = ("ok", NO_STOP, NEG_THRUST)
@@ -54,16 +56,20 @@ def solve(law, engine, P):
     :func:`_solve_closed`; the others :func:`_solve_general`.
     """
     fast = (P.alpha == 0) & (P.V_ent >= P.V_opt)
-    if engine != "matched" or law.spin == "dynamic":
+    closed = _solve_closed
+    if engine != "matched":
         fast[:] = False
     elif law.spin == "routh":
         fast &= np.isnan(P.I)
+    elif law.spin == "dynamic":
+        fast &= _spin_cannot_rise_in_burn(P)
+        closed = _solve_spin_down_closed
     if fast.all():
-        out = _solve_closed(law, engine, P)
+        out = closed(law, engine, P)
     else:
         out = {k: np.empty(P.F0.shape) for k in OUTPUTS}
         out["status"] = np.empty(P.F0.shape, np.int8)
-        for mask, fn in ((fast, _solve_closed), (~fast, _solve_general)):
+        for mask, fn in ((fast, closed), (~fast, _solve_general)):
             if mask.any():
                 idx = np.flatnonzero(mask)
                 for k, v in fn(law, engine, P.take(idx)).items():
@@ -83,23 +89,67 @@ def _solve_closed(law, engine, P):
     antiderivative over a stacked (2, m) axis.
     """
     engine_on = P.M_ch > 0
+    every = bool(engine_on.all())           # the usual case: skip the selections
+    on = (lambda a, b: a) if every else (lambda a, b: np.where(engine_on, a, b))  # noqa: E731
     omega = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)
     M = np.stack((P.M0, P.M0 - P.M_ch))
     top = np.stack((P.V_ent, P.V_opt))      # where the coast at each mass starts
     G, ok = closed_antiderivative(law, P, M, omega, top)
     g_top, g_zero = G(top), G.at_zero()
     L_in = g_top[0] - g_zero[0]
-    L_vopt = np.where(engine_on, g_top[0] - G.part(0)(P.V_opt), L_in)
+    L_vopt = on(g_top[0] - G.part(0)(P.V_opt), L_in)
     L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
-    L_ps, T_ps = np.where(engine_on, L_ps, 0.0), np.where(engine_on, T_ps, 0.0)
-    L_v0 = np.where(engine_on, g_top[1] - g_zero[1], 0.0)
+    L_ps, T_ps = on(L_ps, 0.0), on(T_ps, 0.0)
+    L_v0 = on(g_top[1] - g_zero[1], 0.0)
     status = np.zeros(P.F0.shape, np.int8)
-    status[engine_on & ~ok_b] = STATUS.index(NEG_THRUST)
-    status[~ok[0] | (engine_on & ~ok[1])] = STATUS.index(NO_STOP)
+    if not (ok.all() and ok_b.all()):
+        status[engine_on & ~ok_b] = STATUS.index(NEG_THRUST)
+        status[~ok[0] | (engine_on & ~ok[1])] = STATUS.index(NO_STOP)
     omega_end = omega if law.spin == "constant" else np.zeros_like(P.F0)
     return {"L_in": L_in, "L_vopt": L_vopt, "L_ps": L_ps, "L_v0": L_v0,
             "L_tot": L_vopt + L_ps + L_v0, "T_ps": T_ps, "V_opt": P.V_opt,
             "omega_end": omega_end.copy(), "status": status}
+
+
+def _solve_spin_down_closed(law, engine, P):
+    """Dynamic spin whose spin stops before V_opt and cannot restart in the burn, alpha = 0.
+
+    The spin-down at M0 by collocation (:func:`~.phases.spin_down`); from there
+    on omega = 0, and the rest of the mission is :func:`_solve_closed` with a
+    fixed spin of 0 from the speed where the spin stopped.  Rows whose
+    spin-down does not suit the collocation (:func:`~.phases.spin_down_is_smooth`:
+    it may outlast the coast to V_opt, or its drag varies too fast) go to
+    :func:`_solve_general`.
+    """
+    spinning = P.omega0 > 0
+    smooth = ~spinning | spin_down_is_smooth(P, P.M0, P.V_opt)
+    if not smooth.all():
+        out = {k: np.empty(P.F0.shape) for k in OUTPUTS}
+        out["status"] = np.empty(P.F0.shape, np.int8)
+        for mask, fn in ((smooth, _solve_spin_down_closed), (~smooth, _solve_general)):
+            if mask.any():
+                idx = np.flatnonzero(mask)
+                for k, v in fn(law, engine, P.take(idx)).items():
+                    out[k][idx] = v
+        return out
+    V_s, x_s = P.V_ent, np.zeros_like(P.F0)
+    if np.any(spinning):
+        idx = where_rows(spinning)
+        st = State(P.V_ent[idx], np.zeros_like(P.F0[idx]), x_s[idx], P.omega0[idx])
+        V, _, x = spin_down(P.take(idx), P.M0[idx], st)
+        V_s, x_s = V_s.copy(), x_s.copy()
+        V_s[idx], x_s[idx] = V, x
+    return _closed_from_rest_of_spin(law, engine, P, V_s, x_s)
+
+
+def _closed_from_rest_of_spin(law, engine, P, V_s, x_s):
+    """:func:`_solve_closed` with spin 0 from speed V_s at depth x_s (the spin has stopped)."""
+    Pc = Rows(P, V_ent=V_s, omega0=np.zeros_like(P.F0))
+    out = _solve_closed(Law("constant", law.gravity), engine, Pc)
+    out["L_in"] = out["L_in"] + x_s
+    out["L_vopt"] = out["L_vopt"] + x_s
+    out["L_tot"] = out["L_vopt"] + out["L_ps"] + out["L_v0"]
+    return out
 
 
 def _solve_general(law, engine, P):

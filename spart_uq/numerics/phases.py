@@ -14,6 +14,8 @@ coast : psi = asinh(V / k), k = sqrt((F0 - M g sin(theta)) / B).  Poncelet's
     so only the smooth ratio of the full drag law to Poncelet's varies.
 dynamic spin while coasting : omega itself (it falls monotonically, Eq. (2)-(3)),
     so the instant it reaches 0 is an end point, not a kink inside a step.
+    With alpha = 0 and a smooth drag over the interval, one Gauss collocation
+    step over all of [omega0, 0] (spin_down); otherwise RK4 (_spin_coast).
 matched burn : the mass M, from M0 to M0 - M_ch (a known interval).
 constant thrust : time t over the known burn time M_ch I_sp / R.
 """
@@ -24,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import model
-from .integrate import cubic_factor, log1p_ratio, rational_antiderivative, rk4
+from .integrate import (collocate, cubic_factor, gauss_collocation, log1p_ratio,
+                        rational_antiderivative, rk4)
 
 # Step counts of the fixed-step integrators, chosen so that every depth and time
 # is within 1e-6 (relative) of solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
@@ -33,6 +36,14 @@ N_SPIN = 12
 N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
 N_CLIMB = 24
+# Gauss collocation of the dynamic spin-down (spin_down): nodes, fixed-point
+# sweeps, and the rows it is used for (spin_down_is_smooth): within those,
+# time and depth of the phase are within 2e-8 of a 1000-step RK4.
+SPIN_NODES = 6
+SPIN_SWEEPS = 3
+SPIN_RHO = 5.0      # least Bernstein-ellipse parameter of the drag's poles
+SPIN_THETA = 0.06   # largest contraction factor of a sweep
+_SPIN_TABLE = gauss_collocation(SPIN_NODES)
 
 NO_STOP = "no stop: the soil drag at low speed does not exceed the weight M g sin(theta)"
 NEG_THRUST = "negative thrust: holding V_opt would need R < 0 (drag below the weight)"
@@ -260,6 +271,78 @@ def _spin_coast(law, P, M, st, v_lo):
         out.put(short, s1)
         ok[short] = ok1
     return out, ok
+
+
+def spin_down_is_smooth(P, M, V_stop):
+    """Rows whose spin-down at mass M from entry suits :func:`spin_down`.
+
+    Without gravity the speed where the spin stops is V_e = V_ent - kappa omega0
+    (kappa = I/(mu M)); gravity (g sin(theta) >= 0) only raises it.  A row
+    qualifies where V_e >= V_stop, the poles of 1/F (V = +-i sqrt(F0/B) and
+    V = -Delta) lie outside the Bernstein ellipse of [V_e, V_ent] with
+    parameter :data:`SPIN_RHO` (so the collocation polynomial converges fast),
+    and the fixed-point contraction (V_ent - V_e) (M g s / F(V_e)) (2 / V_e)
+    is below :data:`SPIN_THETA`.  The thresholds were set on a log-uniform sweep
+    of F0, B, M0, Delta, a, b, omega0 and V_ent (1e-8 of a converged RK4).
+    """
+    kappa = inertia(P, M) / (P.mu * M)
+    V0 = P.V_ent
+    Ve = V0 - kappa * P.omega0
+    half = 0.5 * (V0 - Ve)
+    k2 = P.F0 / P.B
+    # focal-distance sums over 2 * half: the ellipse through a pole z has
+    # rho + 1/rho = (|z - V0| + |z - Ve|) / half
+    s_im = (np.sqrt(V0 * V0 + k2) + np.sqrt(Ve * Ve + k2)) / (2.0 * half)
+    s_re = (V0 + Ve + 2.0 * P.Delta) / (2.0 * half)
+    s_min = np.minimum(s_im, s_re)
+    F_e = model.spin_drag(Ve, 0.0, 0.0, P.F0, P.B, P.a, P.b, P.Delta, 0.0, P.b1, P.omega1)
+    theta = (V0 - Ve) * (M * P.gs / F_e) * 2.0 / Ve
+    return ((Ve >= V_stop) & (P.gs >= 0) & (s_min >= 0.5 * (SPIN_RHO + 1.0 / SPIN_RHO))
+            & (theta <= SPIN_THETA))
+
+
+def spin_down(P, M, st):
+    """Dynamic spin, alpha = 0: coast at mass M from st until the spin stops (omega = 0).
+
+    In omega as variable (it falls monotonically), Eqs. (1)-(3) give
+    dV/domega = kappa (1 - M g s / F), dt/domega = -I/(mu F), dx/domega = V dt/domega,
+    kappa = I/(mu M).  Without gravity V is linear in omega; with it, the
+    correction is small (M g s << F at these speeds), so Gauss collocation
+    over the whole interval [st.omega, 0], started from the gravity-free line
+    and iterated to its fixed point, is exact to ~1e-8 in a few sweeps of
+    :data:`SPIN_NODES` drag evaluations.  1/F = (p V + c(omega)) / ((F0 + B V^2)(V + Delta))
+    with p = 1 + b, c = Delta + b1 omega1 + b a omega (Eq. (8)-(9) at alpha = 0).
+
+    Returns (V, t, x) when the spin stops, for the rows of
+    :func:`spin_down_is_smooth` (the caller's choice).
+    """
+    c_nodes, _, b = _SPIN_TABLE
+    I = inertia(P, M)
+    kappa = I / (P.mu * M)
+    h = -st.omega                                 # omega runs from st.omega to 0
+    omega = st.omega + c_nodes[:, None] * h       # (s, m) nodes
+    p = 1.0 + P.b
+    c = P.Delta + P.b1 * P.omega1 + P.b * P.a * omega
+    kMg = kappa * M * P.gs
+
+    last = {}
+
+    def rhs(V):
+        last["q"] = q = (p * V + c) / ((P.F0 + P.B * V * V) * (V + P.Delta))  # 1/F
+        return kappa - kMg * q
+
+    line = st.V + kappa * (omega - st.omega)      # the gravity-free solution
+    V, _ = collocate(rhs, st.V, h, _SPIN_TABLE, SPIN_SWEEPS, guess=line)
+    q = last["q"]                                  # 1/F at the final stage values
+    t = x = 0.0
+    for k in range(SPIN_NODES):
+        t = t + b[k] * q[k]
+        x = x + b[k] * (V[k] * q[k])
+    dt = -(I / P.mu) * h
+    t_end, x_end = st.t + dt * t, st.x + dt * x
+    # the coasting invariant I omega - mu M V + mu M g s t = const gives V at omega = 0
+    V_end = st.V - kappa * st.omega + P.gs * (t_end - st.t)
+    return V_end, t_end, x_end
 
 
 def coast(law, P, M, st, v_lo):
