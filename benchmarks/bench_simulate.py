@@ -16,8 +16,10 @@ Table 1), drawn uniformly with one seed:
 
 every other input nominal (alpha = 0, theta = 90 deg, gravity on), engine
 'matched', v_opt 'poncelet'.  Timed: spin 'constant' and spin 'dynamic' on all n
-rows (best of --repeat runs); the reference loop ``reference_mission(...,
-rtol=1e-6)`` on the first --ref-n rows of the same sample, for each spin law.
+rows; the reference loop ``reference_mission(..., rtol=1e-6)`` on the first
+--ref-n rows of the same sample, for each spin law, with solve_ivp's DOP853
+(our reference's method) and RK45 (its default).  Both sides of each ratio
+are the best of --repeat runs.
 Accuracy: max relative deviation of L_tot from the rtol = 1e-11 reference on 20
 rows.  Memory: tracemalloc peak of one ``simulate`` call for n and n/4 rows
 (inputs allocated beforehand, so the peak is what the call itself adds).
@@ -164,13 +166,16 @@ def main(argv=None):
               f"{verdict(rate, TARGETS[spin])}")
         # Two baselines: DOP853 (what our tight reference uses) and RK45, solve_ivp's
         # default method, both at rtol 1e-6 with event location.
+        # Each loop is timed as often as simulate and its best run kept: the same
+        # statistic on both sides of the ratio.
         for method in ("DOP853", "RK45"):
-            t_ref = time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6, method)
+            t_ref = min(time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6, method)
+                        for _ in range(args.repeat))
             ref_rate = ref_n / t_ref
             ratio = rate / ref_rate
             print(f"  solve_ivp {method:6s}: {ref_rate:9,.1f} missions/s  (loop of {ref_n} rows, "
-                  f"rtol 1e-6, {t_ref:.2f} s); ratio {ratio:8,.0f} x   target "
-                  f"{TARGET_RATIO:,.0f} x: {verdict(ratio, TARGET_RATIO)}")
+                  f"rtol 1e-6, best {t_ref:.2f} s of {args.repeat}); ratio {ratio:8,.0f} x   "
+                  f"target {TARGET_RATIO:,.0f} x: {verdict(ratio, TARGET_RATIO)}")
         print(f"  accuracy   : max |L_tot - ref| / ref = {dev:.2e} over {min(n_acc, n)} rows "
               "(reference rtol 1e-11; contract 1e-6)")
     del p, out

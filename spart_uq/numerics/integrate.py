@@ -118,8 +118,7 @@ def cubic_factor(a2, a1, a0, r0, iterations=3):
         # no guard for f' = 0: the step is then inf or NaN and the row is "slow"
         step = (((r + a2) * r + a1) * r + a0) / ((3.0 * r + two_a2) * r + a1)
         r = r - step
-    scale = np.abs(r) + np.abs(a2) + np.sqrt(np.abs(a1))
-    slow = ~(np.abs(step) <= 1e-10 * scale)  # NaN counts as slow
+    slow = ~(np.abs(step) <= 1e-10 * (np.abs(r) + np.abs(a2)))  # NaN counts as slow
     if np.any(slow):  # quadratic convergence has not set in: take the closed form
         r = r.copy()
         r[slow] = _cubic_root_closed(*(np.broadcast_to(v, r.shape)[slow] for v in (a2, a1, a0)))
@@ -165,14 +164,16 @@ class RationalAntiderivative:
     """
 
     def __init__(self, n2, n1, n0, c3, r, s, q):
-        A = ((n2 * r + n1) * r + n0) / ((r + s) * r + q)
+        num = (n2 * r + n1) * r
+        A = (num if np.isscalar(n0) and n0 == 0 else num + n0) / ((r + s) * r + q)
         C = n2 - A
         self.h = 0.5 * s
         w2 = q - self.h * self.h
         self.w = w = np.sqrt(np.abs(w2))
+        inv_c3 = 1.0 / c3
         self.inv_w = 1.0 / w
-        self.K = (n1 - A * s + r * C - C * self.h) / (c3 * w)   # (E - C h) / (c3 w)
-        self.A3, self.C3 = A / c3, 0.5 * C / c3
+        self.K = (n1 - A * s + C * (r - self.h)) * (self.inv_w * inv_c3)  # (E - C h) / (c3 w)
+        self.A3, self.C3 = A * inv_c3, (0.5 * inv_c3) * C
         self.r, self.s, self.q = r, s, q
         self.real = ~(w2 > 0)
         self.any_real = bool(np.any(self.real))

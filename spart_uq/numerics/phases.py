@@ -420,17 +420,20 @@ def _spin_rate_rhs(law, P, I, F, R, omega):
     return np.where((omega <= 0) & (acc < 0), 0.0, acc)
 
 
-def burn_closed(law, P, omega, M_start, M_stop):
+def burn_closed(law, P, omega, M_start, M_stop, F=None):
     """Matched burn at V_opt with fixed spin and alpha = 0, in closed form.
 
     (1) with dV = 0: (1 - k_rot) R = F* - M g s, and dM/dt = -R/I_sp, so
     dM/dx = -(F* - M g s)/C with C = (1 - k_rot) I_sp V_opt, whence
     L_ps = C M_ch/(F* - M_start g s) * ln(1 + z)/z, z = M_ch g s/(F* - M_start g s).
 
+    F, if given, is the drag at V_opt [N].
     Returns (L_ps [m], T_ps [s], ok); ok is False where R would be negative.
     """
     V = P.V_opt
-    if law.spin == "none":
+    if F is not None:
+        pass
+    elif law.spin == "none":
         F = model.poncelet_drag(V, P.F0, P.B)
     else:  # alpha = 0: the attenuation factor is exactly 1
         F = model.spin_drag(V, spin_of(law, P, V, M_start, omega), 0.0, P.F0, P.B, P.a,

@@ -82,20 +82,20 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
 
 
 def _derive(cols, law):
-    """Add the per-row quantities derived from inputs alone, on whole columns.
+    """Add g sin(theta), derived from the inputs alone, as a whole column.
 
-    ``mu`` (friction arm, Eq. (3)) and ``gs`` (g sin theta) are elementwise in
-    the inputs, so computing them before the split into blocks changes no row's
-    value, and a nominal (scalar) column costs one evaluation instead of one per row.
+    It is elementwise in theta, so computing it before the split into blocks
+    changes no row's value, and the usual nominal (scalar) theta costs one
+    evaluation instead of one per row.
     """
-    cols["mu"] = model.friction_arm(cols["mu0"], cols["D"], np.deg2rad(cols["beta_deg"]))
     cols["gs"] = (model.G_EARTH * np.sin(np.deg2rad(cols["theta_deg"])) if law.gravity
                   else np.zeros_like(cols["F0"]))
 
 
 def _solve_block(law, engine, rule, cols):
-    """V_opt by the chosen rule, then the mission solver, for one block."""
+    """The friction arm and V_opt, then the mission solver, for one block."""
     P = Rows(cols)
+    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))  # Eq. (3)
     if isinstance(rule, float):
         P["V_opt"] = np.full_like(P.F0, rule)
     elif rule == "numeric":
