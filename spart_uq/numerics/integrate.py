@@ -82,11 +82,14 @@ def collocate(rhs, y0, h, table, iterations, guess=None):
     s = A.shape[0]
     Y = np.broadcast_to(y0, (s,) + np.shape(y0)) if guess is None else guess
     F = rhs(Y)
+    term = np.empty(F.shape)
     for _ in range(iterations):
-        acc = A[:, :1] * F[0]
+        Y = np.multiply(A[:, :1], F[0])
         for k in range(1, s):
-            acc = acc + A[:, k:k + 1] * F[k]
-        Y = y0 + h * acc
+            np.multiply(A[:, k:k + 1], F[k], out=term)
+            Y += term
+        Y *= h
+        Y += y0
         F = rhs(Y)
     return Y, F
 
@@ -112,12 +115,24 @@ def cubic_factor(a2, a1, a0, r0, iterations=3):
     -------
     r, s, q : ndarray, of r0's shape
     """
-    r = r0
+    # Horner's scheme in place (two work arrays; the arithmetic is that of
+    # f / f' written out, so the numbers are the same)
+    r = np.array(r0, dtype=float)
     two_a2 = 2.0 * a2
+    step, df = np.empty_like(r), np.empty_like(r)
     for _ in range(iterations):
         # no guard for f' = 0: the step is then inf or NaN and the row is "slow"
-        step = (((r + a2) * r + a1) * r + a0) / ((3.0 * r + two_a2) * r + a1)
-        r = r - step
+        np.add(r, a2, out=step)
+        step *= r
+        step += a1
+        step *= r
+        step += a0
+        np.multiply(r, 3.0, out=df)
+        df += two_a2
+        df *= r
+        df += a1
+        step /= df
+        r -= step
     slow = ~(np.abs(step) <= 1e-10 * (np.abs(r) + np.abs(a2)))  # NaN counts as slow
     if np.any(slow):  # quadratic convergence has not set in: take the closed form
         r = r.copy()
@@ -164,15 +179,36 @@ class RationalAntiderivative:
     """
 
     def __init__(self, n2, n1, n0, c3, r, s, q):
-        num = (n2 * r + n1) * r
-        A = (num if np.isscalar(n0) and n0 == 0 else num + n0) / ((r + s) * r + q)
+        shape = np.broadcast_shapes(np.shape(n2), np.shape(n1), np.shape(r))
+        if np.shape(r) != shape:  # the work arrays below take r's shape
+            r, s, q = (np.broadcast_to(v, shape) for v in (r, s, q))
+        # written in place; the arithmetic (and its order) is that of
+        # A = N(r) / (r^2 + s r + q), K = (n1 - A s + C (r - h)) / (c3 w)
+        A = n2 * r
+        A += n1
+        A *= r
+        if not (np.isscalar(n0) and n0 == 0):
+            A += n0
+        work = r + s
+        work *= r
+        work += q
+        A /= work
         C = n2 - A
-        self.h = 0.5 * s
-        w2 = q - self.h * self.h
-        self.w = w = np.sqrt(np.abs(w2))
+        self.h = h = 0.5 * s
+        w2 = h * h
+        np.subtract(q, w2, out=w2)
+        self.w = w = np.abs(w2)
+        np.sqrt(w, out=w)
         inv_c3 = 1.0 / c3
-        self.inv_w = 1.0 / w
-        self.K = (n1 - A * s + C * (r - self.h)) * (self.inv_w * inv_c3)  # (E - C h) / (c3 w)
+        self.inv_w = np.divide(1.0, w)
+        K = np.multiply(A, s, out=work)
+        np.subtract(n1, K, out=K)
+        t = r - h
+        t *= C
+        K += t
+        np.multiply(self.inv_w, inv_c3, out=t)
+        K *= t
+        self.K = K                                 # (E - C h) / (c3 w)
         self.A3, self.C3 = A * inv_c3, (0.5 * inv_c3) * C
         self.r, self.s, self.q = r, s, q
         self.real = ~(w2 > 0)
@@ -190,15 +226,30 @@ class RationalAntiderivative:
         return out
 
     def __call__(self, V):
+        # pole + C3 ln|V^2 + sV + q| + tail, evaluated in place in three arrays
         u = V + self.h
-        tail = self.K * np.arctan(u * self.inv_w)
         if self.any_real:  # a real pair of roots: the logarithmic form
-            tail = np.where(self.real,
-                            0.5 * self.K * np.log(np.abs((u - self.w) / (u + self.w))), tail)
-        pole = self.A3 * np.log(np.abs(V - self.r))
+            log_tail = 0.5 * self.K * np.log(np.abs((u - self.w) / (u + self.w)))
+        tail = np.multiply(u, self.inv_w, out=u)
+        np.arctan(tail, out=tail)
+        tail *= self.K
+        if self.any_real:
+            tail = np.where(self.real, log_tail, tail)
+        pole = V - self.r
+        np.abs(pole, out=pole)
+        np.log(pole, out=pole)
+        pole *= self.A3
         if self.any_pole_free:
             pole = np.where(self.pole_free, 0.0, pole)
-        return pole + self.C3 * np.log(np.abs(V * (V + self.s) + self.q)) + tail
+        quad = V + self.s
+        quad *= V
+        quad += self.q
+        np.abs(quad, out=quad)
+        np.log(quad, out=quad)
+        quad *= self.C3
+        pole += quad
+        pole += tail
+        return pole
 
     def at_zero(self):
         """G(0), with the terms that vanish at V = 0 left out."""

@@ -56,9 +56,19 @@ def where_rows(mask):
 
 
 class Rows(dict):
-    """Per-trajectory parameters: name -> (m,) float array, with attribute access."""
+    """Per-trajectory parameters: name -> (m,) float array, with attribute access.
+
+    ``mu``, the friction arm of Eq. (3), is derived from mu0, D and beta_deg on
+    first use (the fixed-spin closed forms never need it).
+    """
 
     __getattr__ = dict.__getitem__
+
+    def __missing__(self, key):
+        if key != "mu":
+            raise KeyError(key)
+        mu = self["mu"] = model.friction_arm(self["mu0"], self["D"], np.deg2rad(self["beta_deg"]))
+        return mu
 
     def take(self, idx):
         return Rows({k: v[idx] for k, v in self.items()})
@@ -160,7 +170,7 @@ def _cubic_positive(c3, c2, c1, c0, v_hi):
     return ok
 
 
-def closed_antiderivative(law, P, M, omega, v_max):
+def closed_antiderivative(law, P, M, omega, v_max, pc=None):
     """Depth antiderivative G(V) of a coast at fixed mass and spin with alpha = 0.
 
     Spin 'none' (Poncelet): G = M/(2B) ln(F0' + B V^2), F0' = F0 - M g sin(theta).
@@ -170,6 +180,8 @@ def closed_antiderivative(law, P, M, omega, v_max):
     v_max may carry a leading axis (several masses per row), P's arrays
     broadcast against it.
 
+    pc, if given, is :func:`rational_coefficients` (p, c) of these rows.
+
     Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
     """
     gs = P.gs
@@ -177,7 +189,7 @@ def closed_antiderivative(law, P, M, omega, v_max):
         F0p = P.F0 - M * gs
         ok = F0p > 0
         return PonceletAntiderivative(M, P.B, np.where(ok, F0p, P.F0)), ok
-    p, c = rational_coefficients(law, P, M, omega)
+    p, c = rational_coefficients(law, P, M, omega) if pc is None else pc
     Mgs = M * gs
     c1, c0 = P.F0 - Mgs * p, P.F0 * P.Delta - Mgs * c
     ok = _cubic_positive(P.B, P.B * P.Delta, c1, c0, v_max)
@@ -327,17 +339,29 @@ def spin_down(P, M, st):
 
     last = {}
 
-    def rhs(V):
-        last["q"] = q = (p * V + c) / ((P.F0 + P.B * V * V) * (V + P.Delta))  # 1/F
-        return kappa - kMg * q
+    def rhs(V):  # kappa - kMg / F, in place
+        q = p * V
+        q += c
+        den = P.B * V
+        den *= V
+        den += P.F0
+        g = np.add(V, P.Delta)
+        den *= g
+        q /= den
+        last["q"] = q                              # 1/F
+        np.multiply(kMg, q, out=g)
+        return np.subtract(kappa, g, out=g)
 
     line = st.V + kappa * (omega - st.omega)      # the gravity-free solution
     V, _ = collocate(rhs, st.V, h, _SPIN_TABLE, SPIN_SWEEPS, guess=line)
     q = last["q"]                                  # 1/F at the final stage values
-    t = x = 0.0
-    for k in range(SPIN_NODES):
-        t = t + b[k] * q[k]
-        x = x + b[k] * (V[k] * q[k])
+    t, x, term = b[0] * q[0], b[0] * (V[0] * q[0]), np.empty_like(q[0])
+    for k in range(1, SPIN_NODES):                 # the quadratures, in place
+        np.multiply(q[k], b[k], out=term)
+        t += term
+        np.multiply(V[k], q[k], out=term)
+        term *= b[k]
+        x += term
     dt = -(I / P.mu) * h
     t_end, x_end = st.t + dt * t, st.x + dt * x
     # the coasting invariant I omega - mu M V + mu M g s t = const gives V at omega = 0

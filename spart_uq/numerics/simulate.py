@@ -93,9 +93,8 @@ def _derive(cols, law):
 
 
 def _solve_block(law, engine, rule, cols):
-    """The friction arm and V_opt, then the mission solver, for one block."""
-    P = Rows(cols)
-    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))  # Eq. (3)
+    """V_opt by the chosen rule, then the mission solver, for one block."""
+    P = Rows(cols)   # the friction arm mu, Eq. (3), is derived where first needed
     if isinstance(rule, float):
         P["V_opt"] = np.full_like(P.F0, rule)
     elif rule == "numeric":
