@@ -68,3 +68,44 @@ def test_dynamic_spin_held_by_strong_motor():
 
 def test_without_gravity_and_numeric_v_opt():
     check(random_points(5, 6), "constant", "matched", gravity=False, v_opt="numeric")
+
+
+def test_dynamic_spin_stopping_inside_a_thrust_burn():
+    # Slow entries: the spin is still up at ignition and stops under thrust R.
+    # A kink inside a time step once left errors up to 1.6e-5 on these rows;
+    # the spin-down is now integrated in omega up to the stop.
+    p = pd.DataFrame({
+        'F0': [34669.39, 24998.50, 23809.91, 21522.76], 'B': [11.1055, 12.3215, 9.0217, 12.9883],
+        'V_ent': [87.1177, 97.6225, 85.8363, 51.9897], 'M0': [541.342, 549.899, 312.409, 214.201],
+        'mu0': [0.258, 0.2599, 0.13654, 0.28754], 'Delta': [767.216, 690.129, 456.655, 423.768],
+        'a': [0.33724, 0.27927, 0.28855, 0.18927], 'b': [0.1821, 0.16706, 0.21163, 0.29006],
+        'omega0': [337.69, 376.21, 191.15, 255.36], 'alpha': [0.003, 0.003, 0.0, 0.0],
+        'theta_deg': [55.385, 74.587, 56.527, 42.756], 'k_rot': [0.02332, 0.01989, 0.01846, 0.01464],
+        'R': [44078.9, 61186.4, 69051.3, 49957.3], 'M_ch': [129.652, 35.302, 23.222, 15.007]})
+    check(p, "dynamic", "constant_thrust")
+    check(p, "dynamic", "matched")
+
+
+def test_dynamic_spin_outlasting_the_motion_near_a_root_of_the_drag():
+    # Delta of a few m/s: the spin would outlast the motion, and the drag law
+    # (V + Delta) vanishes just below rest.  RK4 through that point once
+    # returned a plausible speed from a diverged path: L_in was -539 m and -224 m.
+    p = pd.DataFrame({
+        'F0': [31310.5, 31952.6], 'B': [11.3254, 9.20319], 'V_ent': [32.3724, 76.2173],
+        'M0': [502.659, 496.882], 'M_ch': [154.122, 265.36], 'mu0': [0.232531, 0.160493],
+        'Delta': [4.28243, 18.6649], 'a': [0.219551, 0.254289], 'b': [0.192998, 0.232129],
+        'omega0': [273.178, 428.261], 'theta_deg': [17.7519, 44.5925], 'omega1': [228.403, 14.678],
+        'R': [32613.8, 40533.8]})
+    check(p, "dynamic", "matched")
+
+
+def test_long_matched_burn_in_strengthening_soil():
+    # A 500 m burn with alpha = 0.0073 /m: the attenuation factor nearly doubles
+    # within the burn; 24 RK4 steps in M left 1.3e-6, the per-row count fixes it.
+    p = pd.DataFrame({
+        'F0': [23265.7], 'B': [12.8988], 'V_ent': [110.746], 'M0': [588.626], 'M_ch': [371.847],
+        'mu0': [0.176039], 'Delta': [411.922], 'a': [0.205172], 'b': [0.202674],
+        'omega0': [332.035], 'alpha': [0.00728365], 'theta_deg': [31.3912], 'omega1': [214.292],
+        'R': [38116.9]})
+    for spin in ("dynamic", "constant"):
+        check(p, spin, "matched")

@@ -32,7 +32,8 @@ from .integrate import (collocate, cubic_factor, gauss_collocation, log1p_ratio,
 # Step counts of the fixed-step integrators, chosen so that every depth and time
 # is within 1e-6 (relative) of solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
 N_COAST = 24
-N_SPIN = 12
+N_SPIN = 12        # the spin falling during a matched burn (V fixed: a smooth integrand)
+N_SPIN_COAST = 24  # the spin falling while coasting, doubled where the drag varies fast
 N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
 N_CLIMB = 24
@@ -261,17 +262,34 @@ def _spin_coast(law, P, M, st, v_lo):
     spin stops are redone in psi (:func:`coast_rk`) with omega from that invariant.
     """
     I = inertia(P, M)
-    Mg = M * P.gs
+    # N_SPIN_COAST steps where the drag is smooth over the spin-down (the
+    # collocation's test), twice that elsewhere: 12 steps left errors up to
+    # 4e-6 there.  The count is a function of the row, as burn_thrust's.
+    smooth = spin_down_is_smooth(P, M, -np.inf, st.V, st.omega)
+    steps = np.where(smooth, N_SPIN_COAST, 2 * N_SPIN_COAST)
+    V, t, x = np.empty_like(st.V), np.empty_like(st.V), np.empty_like(st.V)
+    lowest = np.empty_like(st.V)   # the least speed at any RK4 stage
+    for n in np.unique(steps):
+        idx = where_rows(steps == n)
+        Pn = P.take(idx) if isinstance(idx, np.ndarray) else P
+        In, Mn = I[idx], M[idx]
+        low = [st.V[idx]]
 
-    def rhs(w, y):
-        V, t, x = y
-        F = drag(law, P, V, w, x)
-        dt = -I / (P.mu * F)
-        return I / (P.mu * M) * (1.0 - Mg / F), dt, V * dt
+        def rhs(w, y, Pn=Pn, In=In, Mn=Mn, low=low):
+            Vq, tq, xq = y
+            low[0] = np.minimum(low[0], Vq)
+            F = drag(law, Pn, Vq, w, xq)
+            dt = -In / (Pn.mu * F)
+            return In / (Pn.mu * Mn) * (1.0 - Mn * Pn.gs / F), dt, Vq * dt
 
-    V, t, x = rk4(rhs, st.omega, np.zeros_like(st.omega), (st.V, st.t, st.x), N_SPIN)
+        V[idx], t[idx], x[idx] = rk4(rhs, st.omega[idx], np.zeros_like(st.omega[idx]),
+                                     (st.V[idx], st.t[idx], st.x[idx]), int(n))
+        lowest[idx] = low[0]
     out, ok = State(V, t, x, np.zeros_like(V)), np.ones(V.shape, bool)
-    short = ~(V >= v_lo)
+    # Rows that reach v_lo before the spin stops -- at the end or at any stage
+    # (past rest the drag law is meaningless and RK4 can return a plausible
+    # speed from a diverged path) -- are redone in psi.
+    short = ~(V >= v_lo) | ~(lowest >= v_lo)
     if np.any(short):
         Ps, Ms, Is, s0 = P.take(short), M[short], I[short], st.take(short)
 
@@ -285,7 +303,7 @@ def _spin_coast(law, P, M, st, v_lo):
     return out, ok
 
 
-def spin_down_is_smooth(P, M, V_stop):
+def spin_down_is_smooth(P, M, V_stop, V0=None, omega0=None):
     """Rows whose spin-down at mass M from entry suits :func:`spin_down`.
 
     Without gravity the speed where the spin stops is V_e = V_ent - kappa omega0
@@ -296,10 +314,11 @@ def spin_down_is_smooth(P, M, V_stop):
     and the fixed-point contraction (V_ent - V_e) (M g s / F(V_e)) (2 / V_e)
     is below :data:`SPIN_THETA`.  The thresholds were set on a log-uniform sweep
     of F0, B, M0, Delta, a, b, omega0 and V_ent (1e-8 of a converged RK4).
+    V0 and omega0 (default: entry) are the speed and spin where the coast starts.
     """
     kappa = inertia(P, M) / (P.mu * M)
-    V0 = P.V_ent
-    Ve = V0 - kappa * P.omega0
+    V0 = P.V_ent if V0 is None else V0
+    Ve = V0 - kappa * (P.omega0 if omega0 is None else omega0)
     half = 0.5 * (V0 - Ve)
     k2 = P.F0 / P.B
     # focal-distance sums over 2 * half: the ellipse through a pole z has
@@ -475,8 +494,28 @@ def burn_rk(law, P, st, M_start, M_stop):
     """Matched burn at V_opt by RK4 in the mass M (any spin rule, any alpha).
 
     dt/dM = -I_sp/R with R = (F - M g s)/(1 - k_rot) from (1); dx/dM = V dt/dM;
-    d omega/dM from (2)-(4).  Returns (state, ok).
+    d omega/dM from (2)-(4).  A row takes N_BURN steps, doubled (up to 32x)
+    while alpha times the burn's length at the starting drag exceeds 1, 2, 4, ...:
+    the attenuation factor (2 - exp(-alpha x)) then changes much within the
+    burn (24 steps left 1.3e-6 on a 500 m burn at alpha = 0.007 /m).  The count
+    is a function of the row.  Returns (state, ok).
     """
+    V = P.V_opt
+    F = drag(law, P, V, spin_of(law, P, V, M_start, np.maximum(st.omega, 0.0)), st.x)
+    length = ((1.0 - P.k_rot) * P.I_sp * V * (M_start - M_stop)
+              / np.maximum(F - M_start * P.gs, 1e-300))
+    doublings = np.clip(np.ceil(np.log2(np.maximum(P.alpha * length, 1.0))), 0, 5)
+    steps = N_BURN * 2 ** np.nan_to_num(doublings).astype(int)
+    out, ok = st.copy(), np.ones(M_start.shape, bool)
+    for n in np.unique(steps):
+        idx = where_rows(steps == n)
+        s1, ok1 = _burn_rk(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx], int(n))
+        out.put(idx, s1)
+        ok[idx] = ok1
+    return out, ok
+
+
+def _burn_rk(law, P, st, M_start, M_stop, n):
     V = P.V_opt
     worst = [np.full(M_start.shape, np.inf)]
 
@@ -490,7 +529,7 @@ def burn_rk(law, P, st, M_start, M_stop):
         dt = -P.I_sp / R
         return dt, V * dt, _spin_rate_rhs(law, P, I, F, R, w) * dt
 
-    t, x, w = rk4(rhs, M_start, M_stop, (st.t, st.x, st.omega), N_BURN)
+    t, x, w = rk4(rhs, M_start, M_stop, (st.t, st.x, st.omega), n)
     return State(V * np.ones_like(t), t, x, np.maximum(w, 0.0)), worst[0] > 0
 
 
@@ -576,8 +615,13 @@ def burn_thrust(law, P, st, M_start, T_burn):
     relaxes towards its terminal value on the time scale tau = M/(2 B V), so a
     row takes N_THRUST steps per 4 tau of burn (rounded up to a power of two,
     a function of the row alone, so results do not depend on the chunking).
+    Dynamic spin that stops within the burn is first taken to its stop in
+    omega as variable (:func:`_thrust_spin_down`), so that the instant it stops
+    is an end point rather than a kink inside a time step.
     Returns the state at burn-out.
     """
+    if law.spin == "dynamic":
+        st, M_start, T_burn = _thrust_spin_down(law, P, st, M_start, T_burn)
     tau = M_start / (2.0 * P.B * np.maximum(np.maximum(st.V, P.V_opt), 1.0))
     want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
     steps = 2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int)
@@ -587,6 +631,45 @@ def burn_thrust(law, P, st, M_start, T_burn):
         out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
                                      T_burn[idx], int(n)))
     return out
+
+
+def _thrust_spin_down(law, P, st, M_start, T_burn):
+    """Dynamic spin under a fixed thrust R: RK4 in omega from st.omega down to 0.
+
+    dt/domega = 1/omega', omega' = (k_rot R D/2 - mu F)/I from (2)-(4), with
+    M(t) = M_start - R (t - t0)/I_sp, dV/dt from (1) and dx/dt = V.  Used for
+    rows whose braking moment beats the motor's for any speed (mu F_min >
+    k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F), where the spin stops
+    before burn-out and the speed stays positive; for them the returned state
+    is the one where the spin stops (omega = 0), with the mass there and the
+    burn time left.  Other rows are returned unchanged.
+    """
+    c = P.Delta + P.b * P.a * st.omega + P.b1 * P.omega1
+    F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / (1.0 + P.b))
+    brakes = (P.mu * F_min > P.k_rot * P.R * P.D / 2.0) & (st.omega > 0) & (st.V > 0)
+    if not np.any(brakes):
+        return st, M_start, T_burn
+    idx = np.flatnonzero(brakes)
+    Pb, s0, M0 = P.take(idx), st.take(idx), M_start[idx]
+    R = Pb.R
+    low = [s0.V]
+
+    def rhs(w, y):
+        V, t, x = y
+        low[0] = np.minimum(low[0], V)
+        M = M0 - R * (t - s0.t) / Pb.I_sp
+        F = drag(law, Pb, V, w, x)
+        dt = inertia(Pb, M) / (model.spin_moment(R, Pb.k_rot, Pb.D) - Pb.mu * F)
+        return model.translational_acceleration(M, R, F, Pb.k_rot, Pb.gs) * dt, dt, V * dt
+
+    V, t, x = rk4(rhs, s0.omega, np.zeros_like(s0.omega), (s0.V, s0.t, s0.x), 2 * N_SPIN_COAST)
+    used = (t - s0.t < T_burn[idx]) & (low[0] > 0) & (V > 0)
+    idx, V, t, x = idx[used], V[used], t[used], x[used]
+    st, M_start, T_burn = st.copy(), M_start.copy(), T_burn.copy()
+    M_start[idx] = M_start[idx] - P.R[idx] * (t - st.t[idx]) / P.I_sp[idx]
+    T_burn[idx] = T_burn[idx] - (t - st.t[idx])
+    st.put(idx, State(V, t, x, np.zeros_like(V)))
+    return st, M_start, T_burn
 
 
 def _burn_thrust_rk(law, P, st, M_start, T_burn, n):
