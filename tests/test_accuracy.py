@@ -109,3 +109,32 @@ def test_long_matched_burn_in_strengthening_soil():
         'R': [38116.9]})
     for spin in ("dynamic", "constant"):
         check(p, spin, "matched")
+
+
+def test_fixed_thrust_that_stalls_the_penetrator():
+    # Strengthening soil (alpha > 0) outgrows a fixed thrust R: the penetrator
+    # comes to rest during the burn and stays there (the reference holds it at
+    # V = 0 too, by an event; before, solve_ivp drove it backwards: L_v0 -878 m).
+    p = pd.DataFrame({
+        'F0': [28476.37, 32632.54], 'B': [11.3738, 11.9184], 'V_ent': [301.546, 293.900],
+        'M0': [589.715, 541.022], 'mu0': [0.27845, 0.27112], 'Delta': [652.047, 581.054],
+        'a': [0.2073, 0.3726], 'b': [0.20179, 0.18464], 'omega0': [421.21, 222.66],
+        'alpha': [0.003, 0.003], 'theta_deg': [68.066, 57.964], 'k_rot': [0.04963, 0.01529],
+        'R': [43661.7, 47376.0], 'M_ch': [289.412, 237.572]})
+    out = simulate(p, spin="none", engine="constant_thrust")
+    assert (out.L_v0 == 0).all()   # at rest when the motor burns out
+    for spin in ("none", "dynamic"):
+        check(p, spin, "constant_thrust")
+
+
+def test_climb_that_barely_fails_to_reach_v_opt():
+    # Entry below V_opt, full thrust R barely above the drag at V_opt in
+    # strengthening soil: the net force vanishes on the way and V_opt is never
+    # reached.  The climb in V (dt/dV singular there) once saw it reached; a
+    # check in time now decides (the whole burn is then at full thrust).
+    p = pd.DataFrame({'F0': [28599.99], 'B': [10.482931], 'V_ent': [41.107579],
+                      'M0': [548.788717], 'mu0': [0.193907], 'Delta': [654.3701],
+                      'a': [0.363165], 'b': [0.149364], 'omega0': [189.740984], 'alpha': [0.003],
+                      'theta_deg': [81.501643], 'k_rot': [0.041935], 'R': [61473.036964],
+                      'M_ch': [193.634803]})
+    check(p, "none", "matched")

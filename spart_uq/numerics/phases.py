@@ -36,7 +36,8 @@ N_SPIN = 12        # the spin falling during a matched burn (V fixed: a smooth i
 N_SPIN_COAST = 24  # the spin falling while coasting, doubled where the drag varies fast
 N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
-N_CLIMB = 24
+MAX_THRUST_STEPS = 4096
+N_CLIMB = 64  # the climb spans up to the whole speed range below V_opt
 # Gauss collocation of the dynamic spin-down (spin_down): nodes, fixed-point
 # sweeps, and the rows it is used for (spin_down_is_smooth): within those,
 # time and depth of the phase are within 2e-8 of a 1000-step RK4.
@@ -613,8 +614,8 @@ def burn_thrust(law, P, st, M_start, T_burn):
     M(t) = M_start - R t/I_sp; dV/dt from (1), held at 0 once the penetrator is at
     rest and the thrust cannot move it; d omega/dt from (2)-(4).  The speed
     relaxes towards its terminal value on the time scale tau = M/(2 B V), so a
-    row takes N_THRUST steps per 4 tau of burn (rounded up to a power of two,
-    a function of the row alone, so results do not depend on the chunking).
+    row takes N_THRUST steps per 4 tau of burn (:func:`_thrust_steps`, a
+    function of the row alone, so results do not depend on the chunking).
     Dynamic spin that stops within the burn is first taken to its stop in
     omega as variable (:func:`_thrust_spin_down`), so that the instant it stops
     is an end point rather than a kink inside a time step.
@@ -622,15 +623,41 @@ def burn_thrust(law, P, st, M_start, T_burn):
     """
     if law.spin == "dynamic":
         st, M_start, T_burn = _thrust_spin_down(law, P, st, M_start, T_burn)
-    tau = M_start / (2.0 * P.B * np.maximum(np.maximum(st.V, P.V_opt), 1.0))
-    want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
-    steps = 2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int)
+    steps = _thrust_steps(P, st, M_start, T_burn)
     out = st.copy()
     for n in np.unique(steps):
         idx = where_rows(steps == n)
         out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
                                      T_burn[idx], int(n)))
+    # A row that came to rest under the thrust (it cannot move it and stays)
+    # has a kink inside a step there: it is redone with 4x the steps (at most
+    # MAX_THRUST_STEPS).
+    stalled = (out.V <= 0) & (steps < MAX_THRUST_STEPS)
+    if np.any(stalled):
+        idx = np.flatnonzero(stalled)
+        finer = np.minimum(4 * steps[idx], MAX_THRUST_STEPS)
+        for n in np.unique(finer):
+            sub = idx[finer == n]
+            out.put(sub, _burn_thrust_rk(law, P.take(sub), st.take(sub), M_start[sub],
+                                         T_burn[sub], int(n)))
     return out
+
+
+def _thrust_steps(P, st, M_start, T_burn):
+    """RK4 steps of a fixed-thrust burn: N_THRUST per 4 relaxation times.
+
+    tau = M/(2 B V) at the faster of the start speed and V_opt, or at the
+    Poncelet terminal speed under the thrust, sqrt(((1 - k_rot) R + M g s - F0)/B),
+    where that is faster (up to twice); rounded up to a power of two, at most
+    MAX_THRUST_STEPS (a function of the row alone).
+    """
+    push = (1.0 - P.k_rot) * P.R + M_start * P.gs - P.F0
+    V_term = np.sqrt(np.maximum(push, 0.0) / P.B)
+    V = np.maximum(np.maximum(st.V, P.V_opt), 1.0)
+    V = np.maximum(V, np.minimum(V_term, 2.0 * V))  # at most doubled (bounds the cost)
+    tau = M_start / (2.0 * P.B * V)
+    want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
+    return np.minimum(2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int), MAX_THRUST_STEPS)
 
 
 def _thrust_spin_down(law, P, st, M_start, T_burn):
@@ -672,12 +699,16 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     return st, M_start, T_burn
 
 
-def _burn_thrust_rk(law, P, st, M_start, T_burn, n):
+def _burn_thrust_rk(law, P, st, M_start, T_burn, n, peak=None):
+    """RK4 in t of a fixed-thrust burn; ``peak``, a one-item list, collects the
+    highest speed of any stage."""
     R = P.R
     t0 = st.t
 
     def rhs(t, y):
         V, x, w = y
+        if peak is not None:
+            peak[0] = np.maximum(peak[0], V)
         M = M_start - R * (t - t0) / P.I_sp
         Vp = np.maximum(V, 0.0)
         F = drag(law, P, Vp, spin_of(law, P, Vp, M, np.maximum(w, 0.0)), x)
@@ -698,6 +729,24 @@ def _spin_after(law, P, V, M, w):
     if law.spin == "none":
         return np.zeros_like(V)
     return spin_of(law, P, V, M, w) * np.ones_like(V)
+
+
+def reaches_under_thrust(law, P, st, M_start, T_burn, V_target):
+    """True where a fixed thrust R held for T_burn from st raises the speed to V_target.
+
+    The burn is integrated in t (:func:`burn_thrust`'s step counts), and the
+    highest speed of any RK4 stage is compared: a check, for the climb, that
+    does not share the climb's variable V (singular where the net force
+    vanishes on the way).
+    """
+    steps = np.minimum(2 * _thrust_steps(P, st, M_start, T_burn), MAX_THRUST_STEPS)
+    top = np.array(st.V, dtype=float)
+    for n in np.unique(steps):
+        idx = where_rows(steps == n)
+        peak = [top[idx]]
+        _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx], T_burn[idx], int(n), peak)
+        top[idx] = peak[0]
+    return top >= V_target
 
 
 def climb(law, P, st, M_start):

@@ -65,13 +65,19 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol, method="DOP853"):
     spin frozen at 0 while the net moment brakes it.
     """
     p, y, t = tr.p, list(y0), t0
+    fixed = thrust is not None and thrust != "matched"
     for _ in range(100):
         frozen = tr.spin == "dynamic" and y[2] <= 0.0 and _net_moment(tr, y, thrust) <= 0
-        fun = _rhs(tr, thrust, frozen)
+        # a fixed thrust that cannot move the penetrator from rest: it stays there
+        resting = fixed and y[0] <= 0.0 and _net_force_at_rest(tr, y, thrust) <= 0
+        fun = _rhs(tr, thrust, frozen, resting)
         events = [lambda t_, z: z[0] - V_stop, lambda t_, z: z[3] - M_stop]
         if tr.spin == "dynamic" and not frozen:
             events.append(lambda t_, z: z[2])
             events[-1].direction = -1  # the spin falling through 0
+        if fixed and not resting:
+            events.append(lambda t_, z: z[0])
+            events[-1].direction = -1  # the speed falling to 0 under thrust
         for e in events:
             e.terminal = True
         sol = _run(fun, y, (t, t_max), events, rtol, method)
@@ -83,8 +89,16 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol, method="DOP853"):
             if tr.spin == "dynamic":
                 y[2] = max(y[2], 0.0)
             return y, t
-        y[2] = 0.0  # spin stopped: restart frozen
+        if fixed and not resting and hit[-1]:
+            y[0] = 0.0  # at rest: restart, resting if the thrust cannot move it
+        else:
+            y[2] = 0.0  # spin stopped: restart frozen
     raise RuntimeError("reference solver: too many spin restarts")
+
+
+def _net_force_at_rest(tr, y, thrust):
+    x, w, M = y[1], max(y[2], 0.0), y[3]
+    return (1 - tr.p["k_rot"]) * thrust + M * tr.gs - tr.drag(0.0, M, w, x)
 
 
 def _net_moment(tr, y, thrust):
@@ -102,14 +116,15 @@ def _thrust(tr, thrust, V, M, w, x):
     return thrust
 
 
-def _rhs(tr, thrust, frozen):
+def _rhs(tr, thrust, frozen, resting=False):
     p = tr.p
 
     def f(t, z):
-        V, x, w, M = z[0], z[1], (0.0 if frozen else z[2]), z[3]
+        V, x, w, M = (0.0 if resting else z[0]), z[1], (0.0 if frozen else z[2]), z[3]
         R = _thrust(tr, thrust, V, M, w, x)
         F = tr.drag(V, M, w, x)
-        dV = 0.0 if thrust == "matched" else ((1 - p["k_rot"]) * R + M * tr.gs - F) / M
+        dV = (0.0 if thrust == "matched" or resting
+              else ((1 - p["k_rot"]) * R + M * tr.gs - F) / M)
         dw = tr.domega(V, M, w, x, R, frozen)
         return [dV, V, dw, -R / p["I_sp"]]
 
