@@ -127,6 +127,19 @@ def test_fixed_thrust_that_stalls_the_penetrator():
         check(p, spin, "constant_thrust")
 
 
+def test_stall_in_fast_strengthening_soil():
+    # alpha = 0.019 /m: the stop is sharp; a kink inside a time step left 1.5e-5
+    # (64x the steps were needed); the burn's end is now integrated in V to the stop.
+    p = pd.DataFrame({
+        'F0': [30843.10], 'B': [9.1576], 'V_ent': [216.218], 'M0': [544.588], 'M_ch': [192.693],
+        'mu0': [0.1838], 'Delta': [599.232], 'a': [0.2698], 'b': [0.1694], 'omega0': [374.64],
+        'alpha': [0.0193], 'theta_deg': [80.966], 'omega1': [266.90], 'R': [31248.06]})
+    out = simulate(p, spin="dynamic", engine="constant_thrust")
+    assert out.L_v0.iloc[0] == 0
+    for spin in ("dynamic", "constant", "none"):
+        check(p, spin, "constant_thrust")
+
+
 def test_climb_that_barely_fails_to_reach_v_opt():
     # Entry below V_opt, full thrust R barely above the drag at V_opt in
     # strengthening soil: the net force vanishes on the way and V_opt is never

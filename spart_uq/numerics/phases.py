@@ -630,17 +630,61 @@ def burn_thrust(law, P, st, M_start, T_burn):
         out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
                                      T_burn[idx], int(n)))
     # A row that came to rest under the thrust (it cannot move it and stays)
-    # has a kink inside a step there: it is redone with 4x the steps (at most
-    # MAX_THRUST_STEPS).
-    stalled = (out.V <= 0) & (steps < MAX_THRUST_STEPS)
+    # has a kink inside a step there: its depth is redone up to the stop.
+    stalled = out.V <= 0
     if np.any(stalled):
         idx = np.flatnonzero(stalled)
-        finer = np.minimum(4 * steps[idx], MAX_THRUST_STEPS)
-        for n in np.unique(finer):
-            sub = idx[finer == n]
-            out.put(sub, _burn_thrust_rk(law, P.take(sub), st.take(sub), M_start[sub],
-                                         T_burn[sub], int(n)))
+        for n in np.unique(steps[idx]):
+            sub = idx[steps[idx] == n]
+            x, good = _depth_at_stall(law, P.take(sub), st.take(sub), M_start[sub],
+                                      T_burn[sub], min(4 * int(n), MAX_THRUST_STEPS))
+            out.x[sub[good]] = x[good]
     return out
+
+
+def _depth_at_stall(law, P, st, M_start, T_burn, n):
+    """Depth where a fixed-thrust burn stops the penetrator, for rows that stall.
+
+    RK4 in t (n steps, no clamp) up to the last step before the speed would
+    fall through 0, then RK4 in V from there down to 0 (dx/dV = V/V', dt/dV =
+    1/V', d omega/dV = omega'/V'), where V' < 0 is smooth: the stop is an end
+    point, not a kink inside a step.  Returns (depth, ok); ok is False where
+    the speed did not fall through 0 or V' was not negative on the way.
+    """
+    R, t0 = P.R, st.t
+    h = T_burn / n
+
+    def rates(t, V, x, w):
+        M = M_start - R * (t - t0) / P.I_sp
+        F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
+        acc = model.translational_acceleration(M, R, F, P.k_rot, P.gs)
+        return acc, _spin_rate_rhs(law, P, inertia(P, M), F, R, w)
+
+    def rhs_t(t, y):
+        V, x, w = y
+        acc, dw = rates(t, V, x, w)
+        return acc, V, dw
+
+    y, t = (st.V, st.x, st.omega), t0
+    last, t_last = y, t0
+    falls = np.zeros(t0.shape, bool)
+    for _ in range(n):
+        y_new = rk4(rhs_t, t, t + h, y, 1)
+        falls |= y_new[0] <= 0
+        last = tuple(np.where(falls, a, b) for a, b in zip(last, y_new))
+        t_last = np.where(falls, t_last, t + h)
+        y, t = y_new, t + h
+    worst = [np.full(t0.shape, -np.inf)]
+
+    def rhs_V(V, z):
+        tq, xq, wq = z
+        acc, dw = rates(tq, V, xq, wq)
+        worst[0] = np.maximum(worst[0], acc)
+        dt = 1.0 / acc
+        return dt, V * dt, dw * dt
+
+    _, x, _ = rk4(rhs_V, last[0], np.zeros_like(last[0]), (t_last, last[1], last[2]), 16)
+    return x, falls & (worst[0] < 0) & (last[0] > 0)
 
 
 def _thrust_steps(P, st, M_start, T_burn):
