@@ -64,16 +64,8 @@ def solve(law, engine, P):
     elif law.spin == "dynamic":
         fast &= _spin_cannot_rise_in_burn(P)
         closed = _solve_spin_down_closed
-    if fast.all():
-        out = closed(law, engine, P)
-    else:
-        out = {k: np.empty(P.F0.shape) for k in OUTPUTS}
-        out["status"] = np.empty(P.F0.shape, np.int8)
-        for mask, fn in ((fast, closed), (~fast, _solve_general)):
-            if mask.any():
-                idx = np.flatnonzero(mask)
-                for k, v in fn(law, engine, P.take(idx)).items():
-                    out[k][idx] = v
+    out = (closed(law, engine, P) if fast.all()
+           else _split(law, engine, P, fast, closed, _solve_general))
     bad = out["status"] != 0
     if bad.any():
         for k in OUTPUTS:
@@ -117,6 +109,18 @@ def _solve_closed(law, engine, P):
             "omega_end": omega_end.copy(), "status": status}
 
 
+def _split(law, engine, P, mask, fn_true, fn_false):
+    """The outputs of fn_true on the rows of ``mask`` and of fn_false on the others."""
+    out = {k: np.empty(P.F0.shape) for k in OUTPUTS}
+    out["status"] = np.empty(P.F0.shape, np.int8)
+    for rows, fn in ((mask, fn_true), (~mask, fn_false)):
+        if rows.any():
+            idx = np.flatnonzero(rows)
+            for k, v in fn(law, engine, P.take(idx)).items():
+                out[k][idx] = v
+    return out
+
+
 def _solve_spin_down_closed(law, engine, P):
     """Dynamic spin whose spin stops before V_opt and cannot restart in the burn, alpha = 0.
 
@@ -130,14 +134,7 @@ def _solve_spin_down_closed(law, engine, P):
     spinning = P.omega0 > 0
     smooth = ~spinning | spin_down_is_smooth(P, P.M0, P.V_opt)
     if not smooth.all():
-        out = {k: np.empty(P.F0.shape) for k in OUTPUTS}
-        out["status"] = np.empty(P.F0.shape, np.int8)
-        for mask, fn in ((smooth, _solve_spin_down_closed), (~smooth, _solve_general)):
-            if mask.any():
-                idx = np.flatnonzero(mask)
-                for k, v in fn(law, engine, P.take(idx)).items():
-                    out[k][idx] = v
-        return out
+        return _split(law, engine, P, smooth, _solve_spin_down_closed, _solve_general)
     V_s, x_s = P.V_ent, np.zeros_like(P.F0)
     if np.any(spinning):
         idx = where_rows(spinning)
