@@ -86,17 +86,11 @@ def _solve_closed(law, engine, P):
     omega = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)
     M = np.stack((P.M0, P.M0 - P.M_ch))
     top = np.stack((P.V_ent, P.V_opt))      # where the coast at each mass starts
-    pc = rational_coefficients(law, P, M, omega) if law.spin == "constant" else None
-    G, ok = closed_antiderivative(law, P, M, omega, top, pc)
+    G, ok = closed_antiderivative(law, P, M, omega, top)
     g_top, g_zero = G(top), G.at_zero()
     L_in = g_top[0] - g_zero[0]
     L_vopt = on(g_top[0] - G.part(0)(P.V_opt), L_in)
-    F_opt = None
-    if law.spin == "constant":  # the drag at V_opt, Eq. (8) as F_V (V + Delta)/(p V + c)
-        p, c = pc
-        V = P.V_opt
-        F_opt = (P.F0 + P.B * V * V) * (V + P.Delta) / (p * V + c)
-    L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1], F_opt)
+    L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
     L_ps, T_ps = on(L_ps, 0.0), on(T_ps, 0.0)
     L_v0 = on(g_top[1] - g_zero[1], 0.0)
     status = np.zeros(P.F0.shape, np.int8)

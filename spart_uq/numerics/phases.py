@@ -172,7 +172,7 @@ def _cubic_positive(c3, c2, c1, c0, v_hi):
     return ok
 
 
-def closed_antiderivative(law, P, M, omega, v_max, pc=None):
+def closed_antiderivative(law, P, M, omega, v_max):
     """Depth antiderivative G(V) of a coast at fixed mass and spin with alpha = 0.
 
     Spin 'none' (Poncelet): G = M/(2B) ln(F0' + B V^2), F0' = F0 - M g sin(theta).
@@ -182,8 +182,6 @@ def closed_antiderivative(law, P, M, omega, v_max, pc=None):
     v_max may carry a leading axis (several masses per row), P's arrays
     broadcast against it.
 
-    pc, if given, is :func:`rational_coefficients` (p, c) of these rows.
-
     Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
     """
     gs = P.gs
@@ -191,7 +189,7 @@ def closed_antiderivative(law, P, M, omega, v_max, pc=None):
         F0p = P.F0 - M * gs
         ok = F0p > 0
         return PonceletAntiderivative(M, P.B, np.where(ok, F0p, P.F0)), ok
-    p, c = rational_coefficients(law, P, M, omega) if pc is None else pc
+    p, c = rational_coefficients(law, P, M, omega)
     Mgs = M * gs
     c1, c0 = P.F0 - Mgs * p, P.F0 * P.Delta - Mgs * c
     ok = _cubic_positive(P.B, P.B * P.Delta, c1, c0, v_max)
@@ -464,20 +462,17 @@ def _spin_rate_rhs(law, P, I, F, R, omega):
     return np.where((omega <= 0) & (acc < 0), 0.0, acc)
 
 
-def burn_closed(law, P, omega, M_start, M_stop, F=None):
+def burn_closed(law, P, omega, M_start, M_stop):
     """Matched burn at V_opt with fixed spin and alpha = 0, in closed form.
 
     (1) with dV = 0: (1 - k_rot) R = F* - M g s, and dM/dt = -R/I_sp, so
     dM/dx = -(F* - M g s)/C with C = (1 - k_rot) I_sp V_opt, whence
     L_ps = C M_ch/(F* - M_start g s) * ln(1 + z)/z, z = M_ch g s/(F* - M_start g s).
 
-    F, if given, is the drag at V_opt [N].
     Returns (L_ps [m], T_ps [s], ok); ok is False where R would be negative.
     """
     V = P.V_opt
-    if F is not None:
-        pass
-    elif law.spin == "none":
+    if law.spin == "none":
         F = model.poncelet_drag(V, P.F0, P.B)
     else:  # alpha = 0: the attenuation factor is exactly 1
         F = model.spin_drag(V, spin_of(law, P, V, M_start, omega), 0.0, P.F0, P.B, P.a,
