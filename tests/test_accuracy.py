@@ -151,3 +151,16 @@ def test_climb_that_barely_fails_to_reach_v_opt():
                       'theta_deg': [81.501643], 'k_rot': [0.041935], 'R': [61473.036964],
                       'M_ch': [193.634803]})
     check(p, "none", "matched")
+
+
+def test_climb_that_stalls_in_strengthening_soil():
+    # Entry at 15 m/s, full thrust cannot reach V_opt and the soil (alpha = 0.01)
+    # then stops the penetrator.  Integrated freely past the stop, the speed of
+    # a spinning head diverges and once "crossed" V_opt: L_ps came out -35 m.
+    p = pd.DataFrame({'F0': [35508.54], 'B': [13.4948], 'V_ent': [15.0887], 'M0': [803.826],
+                      'mu0': [0.2149], 'Delta': [744.040], 'a': [0.1869], 'b': [0.0932],
+                      'omega0': [571.974], 'alpha': [0.01], 'theta_deg': [40.6485],
+                      'k_rot': [0.1761], 'R': [51482.71], 'I_sp': [2487.912], 'M_ch': [230.288]})
+    out = simulate(p, spin="dynamic", engine="matched")
+    assert out.L_v0.iloc[0] == 0 and out.L_ps.iloc[0] > 0
+    check(p, "dynamic", "matched")

@@ -6,8 +6,8 @@ import numpy as np
 from .. import model
 from .phases import (NEG_THRUST, NO_STOP, Law, Rows, State, _spin_cannot_rise_in_burn,
                      burn_closed, burn_matched, burn_thrust, closed_antiderivative, climb,
-                     coast, rational_coefficients, reaches_under_thrust, spin_down,
-                     spin_down_is_smooth, where_rows)
+                     coast, rational_coefficients, spin_down, spin_down_is_smooth,
+                     where_rows)
 
 #: Codes of the ``status`` column.
 STATUS = ("ok", NO_STOP, NEG_THRUST)
@@ -210,15 +210,7 @@ def _matched_with_climb(law, P, st, M0, M_end, slow):
     ok, ok_climb = np.ones(M0.shape, bool), np.ones(M0.shape, bool)
     if np.any(slow):
         idx = where_rows(slow)
-        Ps, ss = P.take(idx), st.take(idx)
-        sc, Mc, okc = climb(law, Ps, ss, M0[idx])
-        # the climb's own check samples the net force only where its steps fall:
-        # confirm in time that full thrust for the whole burn reaches V_opt
-        if np.any(okc):
-            k = np.flatnonzero(okc)
-            Pk = Ps.take(k)
-            okc[k] = reaches_under_thrust(law, Pk, ss.take(k), M0[idx][k],
-                                          Pk.M_ch * Pk.I_sp / Pk.R, Pk.V_opt)
+        sc, Mc, okc = climb(law, P.take(idx), st.take(idx), M0[idx])
         st.put(idx, sc)
         M_start[idx] = Mc
         ok_climb[idx] = okc

@@ -37,7 +37,6 @@ N_SPIN_COAST = 24  # the spin falling while coasting, doubled where the drag var
 N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
 MAX_THRUST_STEPS = 4096
-N_CLIMB = 64  # the climb spans up to the whole speed range below V_opt
 # Gauss collocation of the dynamic spin-down (spin_down): nodes, fixed-point
 # sweeps, and the rows it is used for (spin_down_is_smooth): within those,
 # time and depth of the phase are within 2e-8 of a 1000-step RK4.
@@ -55,6 +54,16 @@ NO_CLIMB = "no climb: thrust R cannot raise the speed to V_opt"
 def where_rows(mask):
     """Index of the True rows: a slice (views, no copies) when all are True."""
     return slice(None) if mask.all() else np.flatnonzero(mask)
+
+
+def step_groups(steps):
+    """(rows, n) for each distinct per-row step count n, rows as :func:`where_rows`.
+
+    Step counts are functions of a row alone, so grouping rows by them keeps
+    every result independent of the other rows of the block.
+    """
+    for n in np.unique(steps):
+        yield where_rows(steps == n), int(n)
 
 
 class Rows(dict):
@@ -268,10 +277,8 @@ def _spin_coast(law, P, M, st, v_lo):
     steps = np.where(smooth, N_SPIN_COAST, 2 * N_SPIN_COAST)
     V, t, x = np.empty_like(st.V), np.empty_like(st.V), np.empty_like(st.V)
     lowest = np.empty_like(st.V)   # the least speed at any RK4 stage
-    for n in np.unique(steps):
-        idx = where_rows(steps == n)
-        Pn = P.take(idx) if isinstance(idx, np.ndarray) else P
-        In, Mn = I[idx], M[idx]
+    for idx, n in step_groups(steps):
+        Pn, In, Mn = P.take(idx), I[idx], M[idx]
         low = [st.V[idx]]
 
         def rhs(w, y, Pn=Pn, In=In, Mn=Mn, low=low):
@@ -282,7 +289,7 @@ def _spin_coast(law, P, M, st, v_lo):
             return In / (Pn.mu * Mn) * (1.0 - Mn * Pn.gs / F), dt, Vq * dt
 
         V[idx], t[idx], x[idx] = rk4(rhs, st.omega[idx], np.zeros_like(st.omega[idx]),
-                                     (st.V[idx], st.t[idx], st.x[idx]), int(n))
+                                     (st.V[idx], st.t[idx], st.x[idx]), n)
         lowest[idx] = low[0]
     out, ok = State(V, t, x, np.zeros_like(V)), np.ones(V.shape, bool)
     # Rows that reach v_lo before the spin stops -- at the end or at any stage
@@ -503,9 +510,8 @@ def burn_rk(law, P, st, M_start, M_stop):
     doublings = np.clip(np.ceil(np.log2(np.maximum(P.alpha * length, 1.0))), 0, 5)
     steps = N_BURN * 2 ** np.nan_to_num(doublings).astype(int)
     out, ok = st.copy(), np.ones(M_start.shape, bool)
-    for n in np.unique(steps):
-        idx = where_rows(steps == n)
-        s1, ok1 = _burn_rk(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx], int(n))
+    for idx, n in step_groups(steps):
+        s1, ok1 = _burn_rk(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx], n)
         out.put(idx, s1)
         ok[idx] = ok1
     return out, ok
@@ -620,66 +626,71 @@ def burn_thrust(law, P, st, M_start, T_burn):
         st, M_start, T_burn = _thrust_spin_down(law, P, st, M_start, T_burn)
     steps = _thrust_steps(P, st, M_start, T_burn)
     out = st.copy()
-    for n in np.unique(steps):
-        idx = where_rows(steps == n)
+    for idx, n in step_groups(steps):
         out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
-                                     T_burn[idx], int(n)))
+                                     T_burn[idx], n))
     # A row that came to rest under the thrust (it cannot move it and stays)
     # has a kink inside a step there: its depth is redone up to the stop.
     stalled = out.V <= 0
     if np.any(stalled):
         idx = np.flatnonzero(stalled)
-        for n in np.unique(steps[idx]):
-            sub = idx[steps[idx] == n]
-            x, good = _depth_at_stall(law, P.take(sub), st.take(sub), M_start[sub],
-                                      T_burn[sub], min(4 * int(n), MAX_THRUST_STEPS))
-            out.x[sub[good]] = x[good]
+        for k, n in step_groups(steps[idx]):
+            sub = idx[k]
+            stop, _, good = _thrust_until(law, P.take(sub), st.take(sub), M_start[sub],
+                                          T_burn[sub], min(4 * n, MAX_THRUST_STEPS), 0.0,
+                                          rising=False)
+            out.x[sub[good]] = stop.x[good]
     return out
 
 
-def _depth_at_stall(law, P, st, M_start, T_burn, n):
-    """Depth where a fixed-thrust burn stops the penetrator, for rows that stall.
+def _thrust_until(law, P, st, M_start, T_burn, n, V_target, rising):
+    """A fixed-thrust burn up to the instant the speed reaches V_target.
 
-    RK4 in t (n steps, no clamp) up to the last step before the speed would
-    fall through 0, then RK4 in V from there down to 0 (dx/dV = V/V', dt/dV =
-    1/V', d omega/dV = omega'/V'), where V' < 0 is smooth: the stop is an end
-    point, not a kink inside a step.  Returns (depth, ok); ok is False where
-    the speed did not fall through 0 or V' was not negative on the way.
+    RK4 in t (n steps over T_burn, the speed free of the hold at rest) up to
+    the last step before the speed crosses V_target (upwards if ``rising``,
+    else downwards), then RK4 in V
+    from there to V_target (dt/dV = 1/V', dx/dV = V/V', d omega/dV =
+    omega'/V'), where V' keeps its sign: the crossing is an end point, not a
+    point inside a step.  Returns (state at V_target, mass there, ok); ok is
+    False where the speed does not reach V_target before burn-out, or V'
+    changed sign on the last stretch.
     """
-    R, t0 = P.R, st.t
+    t0 = st.t
     h = T_burn / n
 
-    def rates(t, V, x, w):
-        M = M_start - R * (t - t0) / P.I_sp
-        F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
-        acc = model.translational_acceleration(M, R, F, P.k_rot, P.gs)
-        return acc, _spin_rate_rhs(law, P, inertia(P, M), F, R, w)
-
-    def rhs_t(t, y):
+    def rhs_t(t, y):  # no hold at rest: a fall through 0 must show as a crossing
         V, x, w = y
-        acc, dw = rates(t, V, x, w)
+        acc, dw = _thrust_rates(law, P, M_start, t0, t, V, x, w)
         return acc, V, dw
 
     y, t = (st.V, st.x, st.omega), t0
     last, t_last = y, t0
-    falls = np.zeros(t0.shape, bool)
+    crossed, stalled = np.zeros(t0.shape, bool), np.zeros(t0.shape, bool)
     for _ in range(n):
         y_new = rk4(rhs_t, t, t + h, y, 1)
-        falls |= y_new[0] <= 0
-        last = tuple(np.where(falls, a, b) for a, b in zip(last, y_new))
-        t_last = np.where(falls, t_last, t + h)
+        if rising:  # past a stall the free speed is meaningless: no crossing after one
+            stalled |= ~crossed & (y_new[0] < 0)
+            crossed |= ~stalled & (y_new[0] >= V_target)
+        else:
+            crossed |= y_new[0] <= V_target
+        last = tuple(np.where(crossed, a, b) for a, b in zip(last, y_new))
+        t_last = np.where(crossed, t_last, t + h)
         y, t = y_new, t + h
-    worst = [np.full(t0.shape, -np.inf)]
+    sign = 1.0 if rising else -1.0
+    worst = [np.full(t0.shape, np.inf)]
 
     def rhs_V(V, z):
         tq, xq, wq = z
-        acc, dw = rates(tq, V, xq, wq)
-        worst[0] = np.maximum(worst[0], acc)
+        acc, dw = _thrust_rates(law, P, M_start, t0, tq, V, xq, wq)
+        worst[0] = np.minimum(worst[0], sign * acc)
         dt = 1.0 / acc
         return dt, V * dt, dw * dt
 
-    _, x, _ = rk4(rhs_V, last[0], np.zeros_like(last[0]), (t_last, last[1], last[2]), 16)
-    return x, falls & (worst[0] < 0) & (last[0] > 0)
+    V_end = np.broadcast_to(np.asarray(V_target, dtype=float), t0.shape)
+    t, x, w = rk4(rhs_V, last[0], V_end, (t_last, last[1], last[2]), 16)
+    M = M_start - P.R * (t - t0) / P.I_sp
+    ok = crossed & (worst[0] > 0) & ((last[0] < V_end) if rising else (last[0] > V_end))
+    return State(V_end.copy(), t, x, w), M, ok
 
 
 def _thrust_steps(P, st, M_start, T_burn):
@@ -738,22 +749,28 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     return st, M_start, T_burn
 
 
-def _burn_thrust_rk(law, P, st, M_start, T_burn, n, peak=None):
-    """RK4 in t of a fixed-thrust burn; ``peak``, a one-item list, collects the
-    highest speed of any stage."""
+def _thrust_rates(law, P, M_start, t0, t, V, x, w):
+    """(dV/dt, d omega/dt) under the fixed thrust R at time t, Eqs. (1)-(4).
+
+    M = M_start - R (t - t0)/I_sp; the spin rate is held at 0 once the spin
+    has stopped and the net moment would brake it further.
+    """
+    M = M_start - P.R * (t - t0) / P.I_sp
+    F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
+    acc = model.translational_acceleration(M, P.R, F, P.k_rot, P.gs)
+    return acc, _spin_rate_rhs(law, P, inertia(P, M), F, P.R, w)
+
+
+def _burn_thrust_rk(law, P, st, M_start, T_burn, n):
     R = P.R
     t0 = st.t
 
     def rhs(t, y):
         V, x, w = y
-        if peak is not None:
-            peak[0] = np.maximum(peak[0], V)
-        M = M_start - R * (t - t0) / P.I_sp
         Vp = np.maximum(V, 0.0)
-        F = drag(law, P, Vp, spin_of(law, P, Vp, M, np.maximum(w, 0.0)), x)
-        acc = model.translational_acceleration(M, R, F, P.k_rot, P.gs)
-        acc = np.where((V <= 0) & (acc < 0), 0.0, acc)
-        return acc, Vp, _spin_rate_rhs(law, P, inertia(P, M), F, R, w)
+        acc, dw = _thrust_rates(law, P, M_start, t0, t, Vp, x, w)
+        acc = np.where((V <= 0) & (acc < 0), 0.0, acc)  # at rest: held there
+        return acc, Vp, dw
 
     V, x, w = rk4(rhs, t0, t0 + T_burn, (st.V, st.x, st.omega), n)
     M_end = M_start - R * T_burn / P.I_sp
@@ -770,43 +787,22 @@ def _spin_after(law, P, V, M, w):
     return spin_of(law, P, V, M, w) * np.ones_like(V)
 
 
-def reaches_under_thrust(law, P, st, M_start, T_burn, V_target):
-    """True where a fixed thrust R held for T_burn from st raises the speed to V_target.
-
-    The burn is integrated in t (:func:`burn_thrust`'s step counts), and the
-    highest speed of any RK4 stage is compared: a check, for the climb, that
-    does not share the climb's variable V (singular where the net force
-    vanishes on the way).
-    """
-    steps = np.minimum(2 * _thrust_steps(P, st, M_start, T_burn), MAX_THRUST_STEPS)
-    top = np.array(st.V, dtype=float)
-    for n in np.unique(steps):
-        idx = where_rows(steps == n)
-        peak = [top[idx]]
-        _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx], T_burn[idx], int(n), peak)
-        top[idx] = peak[0]
-    return top >= V_target
-
-
 def climb(law, P, st, M_start):
-    """Entry below V_opt: fixed thrust R raises the speed to V_opt (RK4 in V).
+    """Entry below V_opt: fixed thrust R raises the speed to V_opt.
 
-    dt/dV = M/((1 - k_rot) R + M g s - F), dM/dV = -(R/I_sp) dt/dV.
-    Returns (state at V_opt, mass there, ok); ok is False where the net force
-    is not positive on the way (R too low to reach V_opt).
+    In t over the whole burn M_ch I_sp / R, with the last stretch to V_opt in
+    V (:func:`_thrust_until`; RK4 in V all the way is singular where the net
+    force nearly vanishes on the way, and once saw V_opt reached when it is
+    not).  Returns (state at V_opt, mass there, ok); ok is False where the
+    speed does not reach V_opt before burn-out.
     """
-    R = P.R
-    worst = [np.full(M_start.shape, np.inf)]
-
-    def rhs(V, y):
-        t, x, M, w = y
-        F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
-        net = (1.0 - P.k_rot) * R + M * P.gs - F
-        worst[0] = np.minimum(worst[0], net)
-        dt = M / net
-        dw = _spin_rate_rhs(law, P, inertia(P, M), F, R, w) * dt
-        return dt, V * dt, -R / P.I_sp * dt, dw
-
-    t, x, M, w = rk4(rhs, st.V, P.V_opt, (st.t, st.x, M_start, st.omega), N_CLIMB)
-    V = P.V_opt.copy()
-    return State(V, t, x, _spin_after(law, P, V, M, w)), M, worst[0] > 0
+    T_burn = P.M_ch * P.I_sp / P.R
+    steps = np.minimum(2 * _thrust_steps(P, st, M_start, T_burn), MAX_THRUST_STEPS)
+    out, M, ok = st.copy(), M_start.copy(), np.zeros(M_start.shape, bool)
+    for idx, n in step_groups(steps):
+        s1, M1, ok1 = _thrust_until(law, P.take(idx), st.take(idx), M_start[idx],
+                                    T_burn[idx], n, P.V_opt[idx], rising=True)
+        out.put(idx, s1)
+        M[idx], ok[idx] = M1, ok1
+    out.omega = _spin_after(law, P, out.V, M, out.omega)
+    return out, M, ok
