@@ -164,3 +164,17 @@ def test_climb_that_stalls_in_strengthening_soil():
     out = simulate(p, spin="dynamic", engine="matched")
     assert out.L_v0.iloc[0] == 0 and out.L_ps.iloc[0] > 0
     check(p, "dynamic", "matched")
+
+
+def test_climb_with_the_spin_stopping_on_the_way():
+    # Dynamic spin still up in a climb from 39 m/s (no gravity): its stop inside
+    # a time step left 1.4e-6; the climb now takes the spin to its stop in omega
+    # first.  The second row reaches V_opt while the spin still falls, so it
+    # must not (taking it anyway once gave 1.6e-2).
+    p = pd.DataFrame({
+        'F0': [26329.6, 24647.3], 'B': [12.0013, 12.2867], 'V_ent': [39.2251, 20.0382],
+        'M0': [519.541, 313.887], 'M_ch': [33.2911, 15.269], 'mu0': [0.182027, 0.175068],
+        'Delta': [584.874, 375.837], 'a': [0.245949, 0.246298], 'b': [0.224885, 0.186107],
+        'omega0': [330.346, 276.854], 'alpha': [0.0, 0.0169933], 'theta_deg': [38.3732, 44.6075],
+        'b1': [0.0, 0.01], 'omega1': [197.784, 50.4349], 'R': [53665.2, 63495.5]})
+    check(p, "dynamic", "matched", gravity=False)

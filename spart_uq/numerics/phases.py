@@ -623,7 +623,7 @@ def burn_thrust(law, P, st, M_start, T_burn):
     Returns the state at burn-out.
     """
     if law.spin == "dynamic":
-        st, M_start, T_burn = _thrust_spin_down(law, P, st, M_start, T_burn)
+        st, M_start, T_burn, _ = _thrust_spin_down(law, P, st, M_start, T_burn)
     steps = _thrust_steps(P, st, M_start, T_burn)
     out = st.copy()
     for idx, n in step_groups(steps):
@@ -719,21 +719,22 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F), where the spin stops
     before burn-out and the speed stays positive; for them the returned state
     is the one where the spin stops (omega = 0), with the mass there and the
-    burn time left.  Other rows are returned unchanged.
+    burn time left.  Other rows are returned unchanged.  Also returned: the
+    highest speed of any RK4 stage on the way (the start speed for unchanged rows).
     """
     c = P.Delta + P.b * P.a * st.omega + P.b1 * P.omega1
     F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / (1.0 + P.b))
     brakes = (P.mu * F_min > P.k_rot * P.R * P.D / 2.0) & (st.omega > 0) & (st.V > 0)
     if not np.any(brakes):
-        return st, M_start, T_burn
+        return st, M_start, T_burn, st.V
     idx = np.flatnonzero(brakes)
     Pb, s0, M0 = P.take(idx), st.take(idx), M_start[idx]
     R = Pb.R
-    low = [s0.V]
+    low, high = [s0.V], [s0.V]
 
     def rhs(w, y):
         V, t, x = y
-        low[0] = np.minimum(low[0], V)
+        low[0], high[0] = np.minimum(low[0], V), np.maximum(high[0], V)
         M = M0 - R * (t - s0.t) / Pb.I_sp
         F = drag(law, Pb, V, w, x)
         dt = inertia(Pb, M) / (model.spin_moment(R, Pb.k_rot, Pb.D) - Pb.mu * F)
@@ -742,11 +743,13 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     V, t, x = rk4(rhs, s0.omega, np.zeros_like(s0.omega), (s0.V, s0.t, s0.x), 2 * N_SPIN_COAST)
     used = (t - s0.t < T_burn[idx]) & (low[0] > 0) & (V > 0)
     idx, V, t, x = idx[used], V[used], t[used], x[used]
+    peak = np.array(st.V, dtype=float)
+    peak[idx] = high[0][used]
     st, M_start, T_burn = st.copy(), M_start.copy(), T_burn.copy()
     M_start[idx] = M_start[idx] - P.R[idx] * (t - st.t[idx]) / P.I_sp[idx]
     T_burn[idx] = T_burn[idx] - (t - st.t[idx])
     st.put(idx, State(V, t, x, np.zeros_like(V)))
-    return st, M_start, T_burn
+    return st, M_start, T_burn, peak
 
 
 def _thrust_rates(law, P, M_start, t0, t, V, x, w):
@@ -797,6 +800,12 @@ def climb(law, P, st, M_start):
     speed does not reach V_opt before burn-out.
     """
     T_burn = P.M_ch * P.I_sp / P.R
+    if law.spin == "dynamic":  # the spin's stop as an end point too, where it comes first
+        s1, M1, T1, peak = _thrust_spin_down(law, P, st, M_start, T_burn)
+        first = peak < P.V_opt   # V_opt not reached while the spin falls
+        st, M_start, T_burn = st.copy(), M_start.copy(), T_burn.copy()
+        st.put(first, s1.take(first))
+        M_start[first], T_burn[first] = M1[first], T1[first]
     steps = np.minimum(2 * _thrust_steps(P, st, M_start, T_burn), MAX_THRUST_STEPS)
     out, M, ok = st.copy(), M_start.copy(), np.zeros(M_start.shape, bool)
     for idx, n in step_groups(steps):
