@@ -99,19 +99,14 @@ def test_bad_options_one_line_exit_2_no_folder(tmp_path, capsys, options, words)
     assert not out.exists()
 
 
-def test_jobs_0_subprocess_one_line(tmp_path):
+@pytest.mark.parametrize("option, named", [(("--jobs", "0"), "--jobs"),
+                                           (("--scheduler", "tcp://127.0.0.1:8786"),
+                                            "--backend dask")])
+def test_bad_run_option_subprocess_one_line(tmp_path, option, named):
     out = tmp_path / "out"
     line = assert_one_line_error(run_cli("run", STUDIES / "ishigami_morris.toml", "--out", out,
-                                         "--jobs", "0"))
-    assert "--jobs" in line
-    assert not out.exists()
-
-
-def test_scheduler_without_dask_subprocess_one_line(tmp_path):
-    out = tmp_path / "out"
-    line = assert_one_line_error(run_cli("run", STUDIES / "ishigami_morris.toml", "--out", out,
-                                         "--scheduler", "tcp://127.0.0.1:8786"))
-    assert "--backend dask" in line
+                                         *option))
+    assert named in line
     assert not out.exists()
 
 
