@@ -206,6 +206,21 @@ def test_constant_thrust_needs_thrust():
     assert simulate({"R": 0.0, "M_ch": 0.0}, engine="constant_thrust").status[0] == "ok"
 
 
+
+@pytest.mark.parametrize("spin", SPIN_LAWS)
+@pytest.mark.parametrize("v_opt", ["poncelet", "numeric", 80.0])
+def test_matched_climb_needs_thrust(spin, v_opt):
+    # entry below V_opt with propellant: the motor climbs to V_opt at thrust R,
+    # which R = 0 cannot do (the row used to end as NaN with status "no stop")
+    rows = {"V_ent": [300.0] * 5 + [30.0], "R": 0.0}
+    with pytest.raises(ValueError, match=r"'R'.*row 5: V_ent=30\.0 < V_opt="):
+        simulate(rows, spin=spin, v_opt=v_opt, chunk_size=4)
+    # R = 0 is fine where it is not used: entry at or above V_opt, or no propellant
+    fine = simulate({"V_ent": [300.0, 30.0], "M_ch": [18.0, 0.0], "R": 0.0}, spin=spin,
+                    v_opt=v_opt)
+    assert (fine.status == "ok").all()
+
+
 @pytest.mark.parametrize("spin, engine", COMBOS)
 @pytest.mark.parametrize("inputs", [
     {"M_ch": 0.0}, {"alpha": 0.0, "b1": 0.0, "omega1": 0.0}, {"alpha": 0.0}, {"b1": 0.0},

@@ -48,7 +48,6 @@ _SPIN_TABLE = gauss_collocation(SPIN_NODES)
 
 NO_STOP = "no stop: the soil drag at low speed does not exceed the weight M g sin(theta)"
 NEG_THRUST = "negative thrust: holding V_opt would need R < 0 (drag below the weight)"
-NO_CLIMB = "no climb: thrust R cannot raise the speed to V_opt"
 
 
 def where_rows(mask):

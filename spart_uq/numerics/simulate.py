@@ -57,7 +57,9 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     ------
     ValueError, TypeError
         Unknown name or option, non-finite value, a value outside its range,
-        M_ch >= M0, or arrays that do not broadcast.
+        M_ch >= M0, arrays that do not broadcast, or R = 0 where a matched engine
+        must climb to V_opt (entry below V_opt with propellant).  Every check is
+        made before any row is solved.
     """
     law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
     cols, n = _broadcast(inputs)
@@ -66,12 +68,24 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
     values = np.empty((len(OUTPUTS), n))
     codes = np.empty(n, dtype=np.int8)
     # scalar columns as one read-only view of a block's length, sliced per block
-    cols = {k: (v if v.ndim else np.broadcast_to(v, (min(chunk_size, n),)))
-            for k, v in cols.items()}
-    for i in range(0, n, chunk_size):
-        j = min(i + chunk_size, n)
-        block = {k: (v[i:j] if v.shape[0] == n else v[:j - i]) for k, v in cols.items()}
-        res = _solve_block(law, engine, rule, block)
+    views = {k: (v if v.ndim else np.broadcast_to(v, (min(chunk_size, n),)))
+             for k, v in cols.items()}
+    blocks = [(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
+
+    def block(i, j):
+        return Rows({k: (v[i:j] if v.shape[0] == n else v[:j - i]) for k, v in views.items()})
+
+    # V_opt first (a function of each row alone), so that the inputs it decides
+    # about are checked before any mission is solved
+    v_opt = values[list(OUTPUTS).index("V_opt")]
+    for i, j in blocks:
+        v_opt[i:j] = _v_opt(law, rule, block(i, j))
+    _check_climb_thrust(cols, v_opt, engine)
+    for i, j in blocks:
+        P = block(i, j)
+        P["V_opt"] = v_opt[i:j]
+        with np.errstate(all="ignore"):
+            res = solve(law, engine, P)
         for row, k in enumerate(OUTPUTS):
             values[row, i:j] = res[k]
         codes[i:j] = res["status"]
@@ -92,17 +106,30 @@ def _derive(cols, law):
                   else np.zeros_like(cols["F0"]))
 
 
-def _solve_block(law, engine, rule, cols):
-    """V_opt by the chosen rule, then the mission solver, for one block."""
-    P = Rows(cols)   # the friction arm mu, Eq. (3), is derived where first needed
+def _v_opt(law, rule, P):
+    """V_opt [m/s] of a block by the chosen rule (the friction arm mu, Eq. (3), of
+    :class:`Rows` is derived where first needed)."""
     if isinstance(rule, float):
-        P["V_opt"] = np.full_like(P.F0, rule)
-    elif rule == "numeric":
-        P["V_opt"] = v_opt_numeric(law, P)
-    else:
-        P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
-    with np.errstate(all="ignore"):
-        return solve(law, engine, P)
+        return np.full_like(P.F0, rule)
+    if rule == "numeric":
+        with np.errstate(all="ignore"):
+            return v_opt_numeric(law, P)
+    return model.v_opt_poncelet(P.F0, P.B)
+
+
+def _check_climb_thrust(cols, v_opt, engine):
+    """A matched engine climbs to V_opt at full thrust R where entry is slower:
+    such rows with propellant need R > 0 (R = 0 would burn for ever)."""
+    if engine != "matched":
+        return
+    M_ch, V_ent, R = (np.broadcast_to(cols[k], v_opt.shape) for k in ("M_ch", "V_ent", "R"))
+    bad = (M_ch > 0) & (V_ent < v_opt) & ~(R > 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"input 'R' must be > 0 where a row enters below V_opt with "
+                         f"propellant (engine='matched' climbs to V_opt at thrust R); "
+                         f"row {i}: V_ent={float(V_ent[i])!r} < V_opt={float(v_opt[i])!r}, "
+                         f"R={float(R[i])!r}")
 
 
 def _check_options(spin, engine, v_opt, gravity, chunk_size):
