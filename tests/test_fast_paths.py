@@ -8,8 +8,8 @@ import pytest
 from spart_uq import model, simulate
 from spart_uq.numerics import integrate
 from spart_uq.numerics.integrate import collocate, cubic_factor, gauss_collocation, rk4
-from spart_uq.numerics.phases import (Law, Rows, State, drag, inertia, spin_down,
-                                      spin_down_is_smooth)
+from spart_uq.numerics.phases import (SPIN_TIERS, Law, Rows, State, drag, inertia, spin_down,
+                                      spin_down_is_smooth, spin_down_tier)
 from spart_uq.numerics.reference import reference_mission
 
 DEPTHS = ["L_in", "L_vopt", "L_ps", "L_v0", "L_tot", "T_ps"]
@@ -118,9 +118,11 @@ def wide_rows(seed, n):
 
 def test_spin_down_against_converged_rk4_where_it_is_used():
     P = wide_rows(7, 4000)
-    smooth = spin_down_is_smooth(P, P.M0, P.V_opt)
+    tier = spin_down_tier(P, P.M0, P.V_opt)
+    smooth = tier >= 0
     assert 0.5 < smooth.mean() < 0.97      # both kinds of rows are in the sweep
-    P = P.take(smooth)
+    assert set(np.unique(tier)) == {-1} | set(range(len(SPIN_TIERS)))  # every tier is used
+    P, tier = P.take(smooth), tier[smooth]
     n, M = len(P.F0), P.M0
     I, law = inertia(P, M), Law("dynamic", True)
 
@@ -131,10 +133,19 @@ def test_spin_down_against_converged_rk4_where_it_is_used():
         return I / (P.mu * M) * (1.0 - M * P.gs / F), dt, V * dt
 
     V_r, t_r, x_r = rk4(rhs, P.omega0, np.zeros(n), (P.V_ent, np.zeros(n), np.zeros(n)), 1000)
-    V, t, x = spin_down(P, M, State(P.V_ent, np.zeros(n), np.zeros(n), P.omega0))
+    st = State(P.V_ent, np.zeros(n), np.zeros(n), P.omega0)
+    V, t, x = spin_down(P, M, st, tier)
     assert np.max(np.abs(V / V_r - 1)) < 1e-9
     assert np.max(np.abs(t / t_r - 1)) < 5e-8
     assert np.max(np.abs(x / x_r - 1)) < 2e-8
+    # the tier computed inside (from st) is the same choice
+    np.testing.assert_array_equal(np.stack(spin_down(P, M, st)), np.stack((V, t, x)))
+    # the cheaper tier is a computation of its own (its rows' numbers differ
+    # from the dearer tier's), and the dearer tier is accurate on every row
+    first = tier == 0
+    V6, t6, x6 = spin_down(P, M, st, np.full(n, len(SPIN_TIERS) - 1))
+    assert not np.array_equal(t6[first], t[first])
+    assert np.max(np.abs(t6 / t_r - 1)) < 5e-8 and np.max(np.abs(x6 / x_r - 1)) < 2e-8
 
 
 def test_dynamic_missions_on_both_paths_match_reference():

@@ -6,7 +6,7 @@ import numpy as np
 from .. import model
 from .phases import (NEG_THRUST, NO_STOP, Law, Rows, State, _spin_cannot_rise_in_burn,
                      burn_closed, burn_matched, burn_thrust, closed_antiderivative, climb,
-                     coast, rational_coefficients, spin_down, spin_down_is_smooth,
+                     coast, rational_coefficients, spin_down, spin_down_tier,
                      where_rows)
 
 #: Codes of the ``status`` column.
@@ -121,19 +121,20 @@ def _solve_spin_down_closed(law, engine, P):
     The spin-down at M0 by collocation (:func:`~.phases.spin_down`); from there
     on omega = 0, and the rest of the mission is :func:`_solve_closed` with a
     fixed spin of 0 from the speed where the spin stopped.  Rows whose
-    spin-down does not suit the collocation (:func:`~.phases.spin_down_is_smooth`:
+    spin-down does not suit the collocation (:func:`~.phases.spin_down_tier`:
     it may outlast the coast to V_opt, or its drag varies too fast) go to
     :func:`_solve_general`.
     """
     spinning = P.omega0 > 0
-    smooth = ~spinning | spin_down_is_smooth(P, P.M0, P.V_opt)
+    tier = spin_down_tier(P, P.M0, P.V_opt)
+    smooth = ~spinning | (tier >= 0)
     if not smooth.all():
         return _split(law, engine, P, smooth, _solve_spin_down_closed, _solve_general)
     V_s, x_s = P.V_ent, np.zeros_like(P.F0)
     if np.any(spinning):
         idx = where_rows(spinning)
         st = State(P.V_ent[idx], np.zeros_like(P.F0[idx]), x_s[idx], P.omega0[idx])
-        V, _, x = spin_down(P.take(idx), P.M0[idx], st)
+        V, _, x = spin_down(P.take(idx), P.M0[idx], st, tier[idx])
         V_s, x_s = V_s.copy(), x_s.copy()
         V_s[idx], x_s[idx] = V, x
     return _closed_from_rest_of_spin(law, engine, P, V_s, x_s)
