@@ -9,11 +9,13 @@ def table(df):
     return df.set_index("statistic")
 
 
-def test_bootstrap_intervals_have_the_theoretical_width():
+@pytest.mark.parametrize("n", [BOOTSTRAP_MAX, 10 * BOOTSTRAP_MAX])
+def test_intervals_have_the_theoretical_width(n):
     # For n normal values the 95 % half-widths are 1.96 sd/sqrt(n) for the mean and
     # 1.96 sqrt(p (1 - p) / n) / pdf(x_p) for the p-quantile; 200 bootstrap replicates
     # estimate a width to about 1/sqrt(2 * 200) = 5 %, so 20 % is a safe margin.
-    n = 50_000
+    # Up to BOOTSTRAP_MAX values the intervals are bootstrapped, beyond they are
+    # the normal and order-statistic ones: both must have these widths.
     v = np.random.default_rng(1).normal(size=n)
     s = table(summarize(v, output="G", seed=3))
     pdf = lambda x: np.exp(-x * x / 2) / np.sqrt(2 * np.pi)  # noqa: E731

@@ -103,13 +103,15 @@ def encode_chunk(table: pd.DataFrame, i: int) -> bytes:
 
 
 def parquet_options(schema):
-    """Fast parquet settings: LZ4, dictionary encoding only for non-float columns.
+    """Fast parquet settings: LZ4; dictionary encoding and min/max statistics only
+    for non-float columns (run, scenario, status: the ones worth filtering on).
 
     Dictionary-encoding random floats costs ~6x the time of writing them and
-    saves nothing (measured on a 250k-row study chunk: 0.40 s -> 0.07 s).
+    saves nothing (measured on a 250k-row study chunk: 0.40 s -> 0.07 s); their
+    statistics were a third of the encoding time of a 10^5-row chunk (30 -> 19 ms).
     """
     keep = [f.name for f in schema if not pa.types.is_floating(f.type)]
-    return {"compression": "lz4", "use_dictionary": keep}
+    return {"compression": "lz4", "use_dictionary": keep, "write_statistics": keep}
 
 
 def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes) -> None:

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ..probability.analysis import BOOTSTRAP_MAX  # noqa: E402
 from . import figures as fg  # noqa: E402
 from .config import TABLE1_ROWS, canonical  # noqa: E402
 from .table1 import PAPER, TOLERANCE  # noqa: E402
@@ -136,9 +137,16 @@ def _deterministic_band(runs):
     return pd.DataFrame(rows, columns=["M_ch", "output", "q05", "q50", "q95"])
 
 
+SUMMARY_NOTE = (
+    f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples) up to "
+    f"{BOOTSTRAP_MAX:,} runs; beyond, the normal interval of the mean and the distribution-free "
+    "order-statistic interval of each quantile. Probabilities have Wilson intervals.")
+
+
 def _uq_sections(result, figs):
     s, tables = result.study, result.tables
-    text = ["## Summary statistics", md_table(tables["summary"])]
+    text = ["## Summary statistics", md_table(tables["summary"]),
+            SUMMARY_NOTE.format(s.settings.get("conf_level", 0.95))]
     if len(result.variants) > 1:
         text += ["## How the 8-10 % claim depends on the modelling choices", _variants(result)]
     if "indices" in tables:
