@@ -205,8 +205,9 @@ def status_counts(folder, n_chunks):
     """Runs per status, read chunk by chunk."""
     counts = {}
     for df in iter_chunks(folder, n_chunks, columns=["status"], verify=False):
-        for k, v in df["status"].astype(str).value_counts().items():
-            counts[k] = counts.get(k, 0) + int(v)
+        for k, v in df["status"].value_counts(sort=False).items():  # on the categories
+            if v:
+                counts[str(k)] = counts.get(str(k), 0) + int(v)
     return pd.DataFrame(sorted(counts.items(), key=lambda kv: -kv[1]),
                         columns=["status", "count"])
 
