@@ -385,7 +385,9 @@ def _spin_down(P, M, st, nodes, sweeps):
 
     The sweeps start from the gravity-free line plus g s t(omega), with t from
     1/F interpolated linearly in omega between the start and the gravity-free
-    stop (a quarter or less of the line's error, so one sweep fewer).
+    stop: at the nodes that start is typically 1/30 as far from the fixed point
+    as the line (at worst 1/3, over the sweeps of tests/test_fast_paths.py),
+    which saves a sweep.
     """
     table = _SPIN_TABLES[nodes]
     c_nodes, _, b = table
