@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from .runner import BACKENDS, ExecutionError
-from .studies import StudyError, load_study, run_study
+from .studies import StudyError, check_study, run_study
 
 
 def _parser():
@@ -40,7 +40,7 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     try:
         if args.command == "check":
-            s = load_study(args.study)
+            s = check_study(args.study)
             print(f"{args.study}: ok ({s.method}, {len(s.inputs)} uncertain inputs, "
                   f"{len(s.variants)} variant(s))")
             return 0

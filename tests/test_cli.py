@@ -69,6 +69,41 @@ def test_missing_study_file(tmp_path, capsys, command):
     assert not (tmp_path / "out").exists()
 
 
+
+R0_STUDY = """
+[study]
+name = "r0"
+method = "montecarlo"
+seed = 1
+outputs = ["L_tot"]
+[scenario]
+row = 6
+[fixed]
+R = 0.0
+[montecarlo]
+N = 1000
+[inputs.F0]
+dist = "uniform"
+low = 22000.0
+high = 33000.0
+"""
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_values_that_fail_together_are_found_by_a_trial_run(tmp_path, capsys, command):
+    # Each value is in range, but R = 0 cannot lift row 6 (V_ent = 0) to V_opt:
+    # check and run both say so, in one line naming the file and R, and run writes nothing.
+    study = tmp_path / "r0.toml"
+    study.write_text(R0_STUDY, encoding="utf-8")
+    out = tmp_path / "out"
+    extra = ["--out", str(out), "--quiet"] if command == "run" else []
+    assert main([command, str(study), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("spart-uq: error: ")
+    assert str(study) in err and "'R' must be > 0" in err and "Table 1 row 6" in err
+    assert not out.exists()
+
+
 def test_run_prints_the_report_path(tmp_path):
     out = tmp_path / "out"
     proc = run_cli("run", STUDIES / "ishigami_morris.toml", "--out", out, "--jobs", "1",

@@ -6,7 +6,8 @@ Names load on first use (a worker that evaluates chunks imports only
 import importlib
 
 _NAMES = {"Study": "config", "StudyError": "config", "load_study": "config",
-          "parse_study": "config", "StudyResult": "run", "run_study": "run"}
+          "parse_study": "config", "StudyResult": "run", "run_study": "run",
+          "check_study": "run"}
 __all__ = list(_NAMES)
 
 

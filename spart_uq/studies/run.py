@@ -14,11 +14,12 @@ from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
 from ..runner import ExecutionError, chunk_paths, iter_chunks, read_chunks, run_chunks
 from ..runner.store import parquet_options
-from .config import Study, load_study
+from .config import Study, StudyError, load_study
 from .evaluate import Evaluator
 
 DEFAULT_ROOT = Path("outputs")
 FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
+PROBE_ROWS = 16        # runs per scenario and variant of the trial run (probe_study)
 
 
 @dataclass
@@ -55,6 +56,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     StudyResult with tables (DataFrames by name: indices, summary, ...) and the report.
     """
     study = load_study(path)
+    probe_study(study)
     if chunk_rows is not None:
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
@@ -80,6 +82,37 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     except OSError as e:  # tables and chunks are on disk already
         raise ExecutionError(f"cannot write the report in {out_dir}: {e.strerror or e}") from None
     return result
+
+
+def probe_study(study, rows=PROBE_ROWS):
+    """A trial run of ``rows`` runs per scenario and variant, before anything is written.
+
+    The study file's own checks cannot see the errors that depend on the values
+    together (e.g. R = 0 where a row enters below V_opt): the model raises them
+    here, as a StudyError naming the file, the variant and the scenario, instead
+    of from the first chunk of the run.  The trial points are random draws of
+    the inputs' distributions, not the study's design.
+    """
+    if study.method == "table1":
+        return
+    for name, mdl, gain in study.variants:
+        for j, scen in enumerate(study.scenarios):
+            ev = Evaluator(tuple(study.names), tuple(study.inputs.values()), (scen,), mdl, gain,
+                           study.needs_gain, study.seed, None, rows, rows, study.test_model)
+            try:
+                ev(0)
+            except (ValueError, TypeError) as e:
+                where = f"Table 1 row {scen['row']}" if "row" in scen else f"scenario {j}"
+                raise StudyError(f"{study.path}: a trial run of variant '{name}' ({where}) "
+                                 f"fails: {e}") from None
+
+
+def check_study(path):
+    """The ``spart-uq check`` command: the study file validated, then a trial run
+    (:func:`probe_study`).  Returns the Study; raises StudyError."""
+    study = load_study(path)
+    probe_study(study)
+    return study
 
 
 def _prepare(out_dir):
