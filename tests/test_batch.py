@@ -258,3 +258,42 @@ def test_rows_that_never_stop_are_kept_with_their_status(tmp_path):
     assert summary.loc[("L_tot", "n_runs"), "value"] == 2000
     assert summary.loc[("L_tot", "n_ok"), "value"] == ok.sum()
     assert summary.loc[("L_tot", "mean"), "value"] == pytest.approx(s.L_tot[ok].mean())
+
+
+# -- samples.parquet assembled while the chunks run -----------------------------------
+
+def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, tmp_path):
+    from spart_uq.studies.run import SamplesAssembler
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
+    want = (mc_reference.out_dir / "samples.parquet").read_bytes()
+    for order in ([3, 1, 0, 2], [0, 1, 2, 3], [2, 3, 1, 0]):
+        with SamplesAssembler(folder, 4) as assembler:
+            for i in order:
+                time.sleep(0.01)      # the thread waits for chunk 0 meanwhile
+                assembler.ready(i)
+        assert (folder / "samples.parquet").read_bytes() == want, order
+        assert not (folder / "samples.parquet.tmp").exists()
+
+
+def test_samples_assembly_stops_cleanly_on_an_error(mc_reference, tmp_path):
+    from spart_uq.runner import ExecutionError
+    from spart_uq.studies.run import SamplesAssembler
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
+    # the run fails after two chunks: no samples.parquet, no temporary file, the error is the run's
+    with pytest.raises(RuntimeError, match="chunk 2 failed"):
+        with SamplesAssembler(folder, 4) as assembler:
+            assembler.ready(0)
+            assembler.ready(1)
+            raise RuntimeError("chunk 2 failed")
+    assert not (folder / "samples.parquet").exists()
+    assert not (folder / "samples.parquet.tmp").exists()
+    # a chunk file that cannot be read: one ExecutionError naming samples.parquet, after the run
+    (folder / "chunks" / "chunk-000001.parquet").write_bytes(b"not parquet")
+    with pytest.raises(ExecutionError, match="samples.parquet"):
+        with SamplesAssembler(folder, 4) as assembler:
+            for i in range(4):
+                assembler.ready(i)
+    assert not (folder / "samples.parquet").exists()
+    assert not (folder / "samples.parquet.tmp").exists()

@@ -373,3 +373,24 @@ def test_bad_options_name_the_field(tmp_path, options, error, field):
         run_chunks(toy(), 0, out_dir=tmp_path, fingerprint=FP)
     with pytest.raises(TypeError, match="task"):
         run_chunks("toy", N, out_dir=tmp_path, fingerprint=FP)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_on_chunk_hears_of_every_chunk_once_it_is_on_disk(tmp_path, jobs):
+    # first run: chunks 0-2 only (the others damaged afterwards); second run reuses 0-2
+    heard = []
+
+    def on_chunk(i):
+        # the chunk is complete on disk when we hear of it
+        assert store.chunk_state(tmp_path, i) == "done"
+        heard.append(i)
+
+    run(toy(), tmp_path, jobs=jobs, on_chunk=on_chunk)
+    assert sorted(heard) == list(range(N)) and len(heard) == N
+    for i in range(3, N):
+        store.chunk_path(tmp_path, i).write_bytes(b"damaged")
+    heard.clear()
+    stats = run(toy(), tmp_path, jobs=jobs, on_chunk=on_chunk)
+    assert stats.computed == list(range(3, N))
+    assert heard[:3] == [0, 1, 2]                 # the reused ones first, in order
+    assert sorted(heard[3:]) == list(range(3, N))

@@ -71,6 +71,7 @@ def run_chunks(
     progress: bool = True,
     rows_per_chunk: int | None = None,
     desc: str = "chunks",
+    on_chunk: Callable[[int], None] | None = None,
 ) -> RunStats:
     """Compute the chunks missing in ``out_dir`` and store each as it finishes.
 
@@ -102,6 +103,10 @@ def run_chunks(
         Rows (Monte Carlo runs) per chunk, >= 1; shows runs/s in the progress bar.
     desc : str
         Label of the progress bar.
+    on_chunk : callable, optional
+        ``on_chunk(i)``, called in this process once chunk ``i`` is complete on
+        disk: first for each chunk found complete, in index order, then for each
+        as it is stored (e.g. to assemble the chunks while the others run).
 
     Returns
     -------
@@ -129,6 +134,10 @@ def run_chunks(
             reused=n_chunks - len(missing),
             recomputed_corrupt=[i for i, s in enumerate(states) if s == "corrupt"],
         )
+        if on_chunk is not None:
+            for i, s in enumerate(states):
+                if s == "done":
+                    on_chunk(i)
         if missing:
             with _open_pool(backend, scheduler, min(workers, len(missing)), out_dir) as pool:
                 stats.backend, stats.jobs = pool.name, pool.workers
@@ -136,7 +145,7 @@ def run_chunks(
                     total=n_chunks, initial=stats.reused, desc=desc, unit="chunk",
                     disable=not progress, file=sys.stderr, dynamic_ncols=True,
                 ) as bar:
-                    recorder = _Recorder(out_dir, bar, rows_per_chunk)
+                    recorder = _Recorder(out_dir, bar, rows_per_chunk, on_chunk)
                     stats.retried = _execute(pool, task, missing, recorder)
             stats.computed = sorted(recorder.done)
     stats.seconds = time.perf_counter() - start
@@ -146,10 +155,11 @@ def run_chunks(
 class _Recorder:
     """Writes finished chunks and advances the progress bar."""
 
-    def __init__(self, out_dir, bar, rows_per_chunk: int | None):
+    def __init__(self, out_dir, bar, rows_per_chunk: int | None, on_chunk=None):
         self.out_dir = out_dir
         self.bar = bar
         self.rows_per_chunk = rows_per_chunk
+        self.on_chunk = on_chunk
         self.done: set[int] = set()
         self._start = time.perf_counter()
 
@@ -158,6 +168,8 @@ class _Recorder:
         if data is not None:
             write_chunk(self.out_dir, i, data)
         self.done.add(i)
+        if self.on_chunk is not None:
+            self.on_chunk(i)
         if self.rows_per_chunk:
             rate = len(self.done) * self.rows_per_chunk / (time.perf_counter() - self._start)
             self.bar.set_postfix_str(f"{tqdm.format_sizeof(rate)} runs/s", refresh=False)

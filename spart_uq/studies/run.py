@@ -1,7 +1,9 @@
 """run_study: a study file in, a folder of tables, figures and a report out."""
 from __future__ import annotations
 
+import contextlib
 import shutil
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -151,12 +153,15 @@ def _run_variant(study, name, mdl, gain, folder, result, opts):
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "seed": study.seed,
                    "n_runs": ev.n_runs, "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
-    stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
-                       rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}", **opts)
-    result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
-    result.runs[name] = stats
-    t = time.perf_counter()
-    write_samples(folder, ev.n_chunks)
+    # samples.parquet is assembled in a thread while the chunks run (the chunks
+    # in index order, each once it is on disk); pyarrow releases the GIL
+    with SamplesAssembler(folder, ev.n_chunks) as assembler:
+        stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
+                           rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
+                           on_chunk=assembler.ready, **opts)
+        result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
+        result.runs[name] = stats
+        t = time.perf_counter()
     tables = analyse(study, folder, ev)
     result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
     for key, df in tables.items():
@@ -176,23 +181,79 @@ def _write_csv(df, path):
 
 def write_samples(folder, n_chunks):
     """samples.parquet from the chunks, streamed one chunk at a time (pyarrow only)."""
-    path, tmp = folder / "samples.parquet", folder / "samples.parquet.tmp"
-    writer = None
-    try:
-        for chunk in chunk_paths(folder, n_chunks):
-            table = pq.read_table(chunk)
-            if writer is None:
-                writer = pq.ParquetWriter(tmp, table.schema, **parquet_options(table.schema))
-            writer.write_table(table)
-        if writer is not None:
-            writer.close()
-            writer = None
-            tmp.replace(path)
-    except OSError as e:
-        raise ExecutionError(f"cannot write {path}: {e.strerror or e}") from None
-    finally:
-        if writer is not None:
-            writer.close()
+    with SamplesAssembler(folder, n_chunks) as assembler:
+        for i in range(n_chunks):
+            assembler.ready(i)
+
+
+class SamplesAssembler:
+    """Writes samples.parquet from the chunk files, in index order, in a thread.
+
+    ``ready(i)`` says chunk i is complete on disk; the thread appends chunk
+    after chunk as each becomes ready, holding one chunk at a time.  On a clean
+    exit of the ``with`` block the thread finishes the file and it is renamed
+    into place; on an exception it is stopped and its temporary file removed.
+    The file's bytes do not depend on the order in which chunks became ready.
+    """
+
+    def __init__(self, folder, n_chunks):
+        self.folder, self.n_chunks = Path(folder), n_chunks
+        self.path = self.folder / "samples.parquet"
+        self.tmp = self.folder / "samples.parquet.tmp"
+        self._ready, self._stop, self._error = set(), False, None
+        self._cond = threading.Condition()
+        self._thread = threading.Thread(target=self._run, name="samples.parquet", daemon=True)
+
+    def ready(self, i):
+        with self._cond:
+            self._ready.add(i)
+            self._cond.notify()
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            with self._cond:
+                self._stop = True
+                self._cond.notify()
+        self._thread.join()
+        if exc_type is not None or self._error is not None:
+            with contextlib.suppress(OSError):
+                self.tmp.unlink()
+        if exc_type is None and self._error is not None:
+            e = self._error
+            raise ExecutionError(f"cannot write {self.path}: "
+                                 f"{getattr(e, 'strerror', None) or e}") from e
+        if exc_type is None:
+            try:
+                self.tmp.replace(self.path)
+            except OSError as e:
+                raise ExecutionError(f"cannot write {self.path}: {e.strerror or e}") from None
+        return False
+
+    def _run(self):
+        writer = None
+        try:
+            for i, chunk in enumerate(chunk_paths(self.folder, self.n_chunks)):
+                with self._cond:
+                    self._cond.wait_for(lambda: i in self._ready or self._stop)
+                    if self._stop:
+                        return
+                table = pq.read_table(chunk)
+                if writer is None:
+                    writer = pq.ParquetWriter(self.tmp, table.schema,
+                                              **parquet_options(table.schema))
+                writer.write_table(table)
+        except BaseException as e:  # reported by __exit__, in the caller's thread
+            self._error = e
+        finally:
+            if writer is not None:
+                try:
+                    writer.close()
+                except OSError as e:
+                    self._error = self._error or e
 
 
 def analyse(study, folder, ev):
