@@ -9,6 +9,11 @@ Each configuration runs `spart-uq run` on a plain Monte Carlo study of spin gain
 the resident memory of the whole process tree (the CLI and its workers) every
 0.1 s.  Printed: wall time, model runs per second, the 2-worker speed-up, peak
 memory, and whether the two runs' summary.csv and samples.parquet are identical.
+
+samples.parquet is assembled in a thread while the chunks run: with --jobs 1 on
+the second core, which is otherwise idle, with --jobs 2 on the cores the workers
+use.  On a 2-core machine the 2-worker model-run phase is therefore slower than
+its share of the work alone, and the whole command is the figure to compare.
 """
 from __future__ import annotations
 
@@ -88,7 +93,8 @@ def main():
         b = pd.read_parquet(tmp / "jobs2/samples.parquet", columns=["run", "L_tot", "G"])
         print(f"speed-up of 2 workers over 1 (model runs): {res[1][1] / res[2][1]:.2f}x "
               "(target >= 1.7)")
-        print(f"speed-up, whole command: {res[1][0] / res[2][0]:.2f}x")
+        print(f"speed-up, whole command: {res[1][0] / res[2][0]:.2f}x (samples.parquet is assembled "
+              "during the model runs: with --jobs 1 on the idle second core)")
         print(f"peak memory of the process tree: {max(r[2] for r in res.values()) / 2**30:.2f} "
               "GiB (target < 1.5 GB)")
         print(f"identical results: summary.csv {same_summary}, samples (run, L_tot, G) "
