@@ -774,8 +774,8 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     burn time left.  Other rows are returned unchanged.  Also returned: the
     highest speed of any RK4 stage on the way (the start speed for unchanged rows).
     """
-    c = P.Delta + P.b * P.a * st.omega + P.b1 * P.omega1
-    F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / (1.0 + P.b))
+    p, c = rational_coefficients(law, P, M_start, st.omega)
+    F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / p)
     brakes = (P.mu * F_min > P.k_rot * P.R * P.D / 2.0) & (st.omega > 0) & (st.V > 0)
     if not np.any(brakes):
         return st, M_start, T_burn, st.V
