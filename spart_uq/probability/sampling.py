@@ -1,8 +1,9 @@
 """Designs on the unit cube, from one root seed through numpy's SeedSequence.
 
 SALib and scipy.stats.qmc are imported by the design functions that use them,
-so that model-evaluating workers stay light.  Every random stream is a child ``SeedSequence(seed, spawn_key=(purpose, ...))``
-so that the same study and seed give the same points however the run is
+so that model-evaluating workers stay light.  Every random stream is a child
+``SeedSequence(seed, spawn_key=(purpose, ...))`` so that the same study and
+seed give the same points however the run is
 split: plain Monte Carlo draws fixed blocks of :data:`MC_BLOCK` rows, each
 from its own child stream, so any chunk of rows can be generated alone.
 """

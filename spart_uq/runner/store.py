@@ -6,14 +6,15 @@ Layout under ``out_dir``::
     chunks/chunk-000000.parquet     one chunk's table (index not stored)
     chunks/chunk-000000.sha256      "<sha256 hex>  chunk-000000.parquet" (sha256sum format)
 
-Every file is written atomically (temporary file in the same folder, ``fsync``,
-``os.replace``, ``fsync`` of the folder), and the checksum only after its parquet
-file, so a run killed at any instant never leaves a chunk that counts as done
-(:func:`chunk_state`) without being complete. Leftover temporary files are removed
-by the next run, which holds the folder lock while doing so.
+Every file is written atomically (temporary file in the same folder, then
+``os.replace``; no fsync, see :func:`_atomic_write`), and the checksum only after
+its parquet file, so a run killed at any instant never leaves a chunk that counts
+as done (:func:`chunk_state`) without being complete. Leftover temporary files are
+removed by the next run, which holds the folder lock while doing so.
 
-Only the parent process writes here; workers return encoded chunks as bytes
-(:func:`encode_chunk`).
+Local loky workers write their own chunks (:func:`write_chunk`); dask workers,
+and a run in one process, hand the encoded bytes (:func:`encode_chunk`) to the
+parent, which writes them.
 """
 
 from __future__ import annotations
@@ -300,27 +301,15 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def _fsync_dir(folder: Path) -> None:
-    """Make a rename in ``folder`` durable (no-op where folders cannot be opened)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. Windows
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _guard_os(path: Path, func, *args, **kwargs):
     """Call ``func``; turn an OSError into a one-line ExecutionError naming ``path``."""
     try:
         return func(*args, **kwargs)
     except OSError as exc:
-        raise ExecutionError(f"cannot write {path}: {_reason(exc)}") from exc
+        raise ExecutionError(f"cannot write {path}: {os_error_reason(exc)}") from exc
 
 
-def _reason(exc: OSError) -> str:
+def os_error_reason(exc: OSError) -> str:
     """Plain-words cause of a failed write."""
     if exc.errno == errno.ENOSPC:
         return "no space left on the device (finished chunks are kept; free space and rerun)"

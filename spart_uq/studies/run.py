@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
 from ..runner import ExecutionError, chunk_paths, iter_chunks, read_chunks, run_chunks
-from ..runner.store import parquet_options
+from ..runner.store import os_error_reason, parquet_options
 from .config import Study, StudyError, load_study
 from .evaluate import Evaluator
 
@@ -99,8 +99,7 @@ def probe_study(study, rows=PROBE_ROWS):
         return
     for name, mdl, gain in study.variants:
         for j, scen in enumerate(study.scenarios):
-            ev = Evaluator(tuple(study.names), tuple(study.inputs.values()), (scen,), mdl, gain,
-                           study.needs_gain, study.seed, None, rows, rows, study.test_model)
+            ev = _evaluator(study, mdl, gain, (scen,), None, rows, rows)
             try:
                 ev(0)
             except (ValueError, TypeError) as e:
@@ -144,12 +143,17 @@ def design_for(study):
     return None
 
 
+def _evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows):
+    """The chunk task of one variant of ``study`` over ``scenarios``."""
+    return Evaluator(tuple(study.names), tuple(study.inputs.values()), scenarios, mdl,
+                     gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
+                     study.test_model)
+
+
 def _run_variant(study, name, mdl, gain, folder, result, opts):
     design = design_for(study)
     n_design = design.shape[0] if design is not None else study.settings["N"]
-    ev = Evaluator(tuple(study.names), tuple(study.inputs.values()), study.scenarios, mdl, gain,
-                   study.needs_gain, study.seed, design, n_design, study.chunk_rows,
-                   study.test_model)
+    ev = _evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows)
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "seed": study.seed,
                    "n_runs": ev.n_runs, "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
@@ -177,13 +181,6 @@ def _write_csv(df, path):
         df.to_csv(path, index=False)
     except OSError as e:
         raise ExecutionError(f"cannot write {path}: {e.strerror or e}") from None
-
-
-def write_samples(folder, n_chunks):
-    """samples.parquet from the chunks, streamed one chunk at a time (pyarrow only)."""
-    with SamplesAssembler(folder, n_chunks) as assembler:
-        for i in range(n_chunks):
-            assembler.ready(i)
 
 
 class SamplesAssembler:
@@ -219,19 +216,20 @@ class SamplesAssembler:
                 self._stop = True
                 self._cond.notify()
         self._thread.join()
-        if exc_type is not None or self._error is not None:
-            with contextlib.suppress(OSError):
-                self.tmp.unlink()
-        if exc_type is None and self._error is not None:
-            e = self._error
-            raise ExecutionError(f"cannot write {self.path}: "
-                                 f"{getattr(e, 'strerror', None) or e}") from e
-        if exc_type is None:
+        error = self._error
+        if exc_type is None and error is None:
             try:
                 self.tmp.replace(self.path)
+                return False
             except OSError as e:
-                raise ExecutionError(f"cannot write {self.path}: {e.strerror or e}") from None
-        return False
+                error = e
+        with contextlib.suppress(OSError):
+            self.tmp.unlink()
+        if exc_type is not None:
+            return False                          # the caller's own error goes on
+        # a failed write, or a chunk file that pyarrow cannot read back
+        why = os_error_reason(error) if isinstance(error, OSError) else error
+        raise ExecutionError(f"cannot write {self.path}: {why}") from error
 
     def _run(self):
         writer = None
