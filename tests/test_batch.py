@@ -297,3 +297,17 @@ def test_samples_assembly_stops_cleanly_on_an_error(mc_reference, tmp_path):
                 assembler.ready(i)
     assert not (folder / "samples.parquet").exists()
     assert not (folder / "samples.parquet.tmp").exists()
+
+
+def test_samples_assembly_that_cannot_write_names_the_file(mc_reference, tmp_path):
+    from spart_uq.runner import ExecutionError
+    from spart_uq.studies.run import SamplesAssembler
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
+    (folder / "samples.parquet.tmp").mkdir()        # the temporary file cannot be opened
+    with pytest.raises(ExecutionError, match=r"cannot write .*samples\.parquet: "):
+        with SamplesAssembler(folder, 4) as assembler:
+            for i in range(4):
+                assembler.ready(i)
+    assert not (folder / "samples.parquet").exists()
+    assert len(list((folder / "chunks").glob("chunk-*.parquet"))) == 4   # the chunks stay
