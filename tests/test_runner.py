@@ -192,6 +192,37 @@ def test_chunks_without_manifest_are_stale(tmp_path):
 # --- faults --------------------------------------------------------------------------------
 
 
+def test_stored_chunk_has_the_encoded_bytes_and_their_checksum(tmp_path):
+    # store_chunk encodes straight into the file; dask's path sends encode_chunk's bytes
+    table = tasks.toy_task(3, seed=SEED, rows=ROWS)
+    store.chunks_dir(tmp_path).mkdir()
+    store.store_chunk(tmp_path, 3, table)
+    path = store.chunk_path(tmp_path, 3)
+    data = path.read_bytes()
+    assert data == bytes(store.encode_chunk(table, 3))
+    assert store.chunk_state(tmp_path, 3) == "done"
+    assert store.checksum_path(path).read_text().split()[0] == store.file_sha256(path)
+    assert_frame_equal(pd.read_parquet(path), table, check_exact=True)
+
+
+def test_disk_full_in_the_middle_of_a_chunk_leaves_no_partial_file(tmp_path, monkeypatch):
+    # the failure comes from inside the parquet writer, after its first write
+    store.chunks_dir(tmp_path).mkdir()
+    real_write, calls = store._HashingWriter.write, []
+
+    def full_write(self, data):
+        calls.append(len(data))
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(self, data)
+
+    monkeypatch.setattr(store._HashingWriter, "write", full_write)
+    with pytest.raises(ExecutionError, match="no space left") as info:
+        store.store_chunk(tmp_path, 0, tasks.toy_task(0, seed=SEED, rows=ROWS))
+    assert "chunk-000000.parquet" in str(info.value) and "\n" not in str(info.value)
+    assert len(calls) == 2 and list(store.chunks_dir(tmp_path).iterdir()) == []
+
+
 @pytest.mark.parametrize(
     ("error", "words"),
     [

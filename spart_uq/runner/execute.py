@@ -218,13 +218,14 @@ def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir) -> It
     """The pool for ``backend`` with ``workers`` processes, closed on exit.
 
     Local loky workers share this machine's disk and store their chunks
-    themselves; dask workers may be elsewhere and send the bytes back.
+    themselves, as does a run in this process; dask workers may be elsewhere
+    and send the bytes back.
     """
     if backend == "dask":
         with dask_pool(scheduler=scheduler, workers=workers) as pool:
             yield pool
     elif workers == 1:
-        yield SequentialPool()
+        yield SequentialPool(store_in=out_dir)
     else:
         yield LokyPool(workers, store_in=out_dir)
 

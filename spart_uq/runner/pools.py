@@ -4,7 +4,8 @@ A pool offers two methods, used by :mod:`spart_uq.runner.execute`:
 
 ``map_unordered(task, indices)``
     Generator of ``(i, data)`` pairs, ``data`` being the encoded chunk
-    (:func:`~spart_uq.runner.store.encode_chunk`), in completion order; chunks are
+    (:func:`~spart_uq.runner.store.encode_chunk`), or None where the pool stored
+    it itself (:func:`~spart_uq.runner.store.store_chunk`), in completion order; chunks are
     submitted in the order of ``indices``. A worker process that dies ends the
     generator with :class:`WorkerDied` naming the chunks that may have been on it
     (loky cannot say which one killed it, so all chunks dispatched and not returned).
@@ -25,7 +26,7 @@ import warnings
 import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
-from .store import encode_chunk, write_chunk
+from .store import encode_chunk, store_chunk
 
 __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk"]
 
@@ -73,7 +74,7 @@ def compute_and_store(task: Callable, i: int, out_dir) -> tuple[int, None]:
     Saves the parent the transfer, checksum and write of every chunk, which on
     a 2-core machine took CPU from the workers.  Returns ``(i, None)``.
     """
-    write_chunk(out_dir, i, encode_chunk(task(i), i))
+    store_chunk(out_dir, i, task(i))
     return i, None
 
 
@@ -86,14 +87,22 @@ class SequentialPool:
     name = "sequential"
     workers = 1
 
+    def __init__(self, store_in=None):
+        self.store_in = store_in  # folder to store the chunks in, if any
+
+    def _call(self, task, i):
+        if self.store_in is None:
+            return compute_chunk(task, i)
+        return compute_and_store(task, i, self.store_in)
+
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
         """Yield ``(i, data)`` for each index in order."""
         for i in indices:
-            yield compute_chunk(task, i)
+            yield self._call(task, i)
 
     def run_isolated(self, task: Callable, i: int) -> bytes:  # pragma: no cover
         """Not reachable: a sequential run never sees a worker die."""
-        return compute_chunk(task, i)[1]
+        return self._call(task, i)[1]
 
 
 class LokyPool:

@@ -12,9 +12,9 @@ its parquet file, so a run killed at any instant never leaves a chunk that count
 as done (:func:`chunk_state`) without being complete. Leftover temporary files are
 removed by the next run, which holds the folder lock while doing so.
 
-Local loky workers write their own chunks (:func:`write_chunk`); dask workers,
-and a run in one process, hand the encoded bytes (:func:`encode_chunk`) to the
-parent, which writes them.
+Local loky workers, and a run in one process, encode each chunk straight into
+its file (:func:`store_chunk`); dask workers hand the encoded bytes
+(:func:`encode_chunk`) to the parent, which writes them (:func:`write_chunk`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import hashlib
+import io
 import json
 import os
 import secrets
@@ -52,6 +53,7 @@ __all__ = [
     "file_sha256",
     "folder_lock",
     "prepare_folder",
+    "store_chunk",
     "write_chunk",
 ]
 
@@ -77,8 +79,12 @@ def checksum_path(parquet: Path) -> Path:
     return parquet.with_suffix(".sha256")
 
 
-def encode_chunk(table: pd.DataFrame, i: int) -> bytes:
-    """Serialise one chunk to parquet bytes (runs in the worker).
+def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
+    """Serialise one chunk to parquet bytes (runs in a dask worker, which sends them back).
+
+    Returns the bytes as a ``pyarrow.Buffer`` (bytes-like: hashlib, file writes
+    and pickle take it), saving a copy of every chunk.  They are the bytes
+    :func:`store_chunk` writes.
 
     Parameters
     ----------
@@ -93,29 +99,73 @@ def encode_chunk(table: pd.DataFrame, i: int) -> bytes:
     TypeError
         If ``table`` is not a DataFrame.
     """
+    arrow = _arrow_table(table, i)
+    sink = pa.BufferOutputStream()
+    pq.write_table(arrow, sink, **parquet_options(arrow.schema))
+    return sink.getvalue()
+
+
+def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame) -> None:
+    """Encode chunk ``i`` straight into its file, then write its SHA-256 sidecar.
+
+    Used where the chunk is computed on this machine (loky workers, a run in
+    one process).  The bytes are those of :func:`encode_chunk`, hashed as they
+    are written: no in-memory copy of the file, whose growing buffer cost a
+    10^5-row chunk ~40 ms of page faults (70 -> 43 ms in all, with the write).
+    Atomic and with the same errors as :func:`write_chunk`; TypeError as
+    :func:`encode_chunk`.
+    """
+    arrow = _arrow_table(table, i)
+    path = chunk_path(out_dir, i)
+    digest = hashlib.sha256()
+
+    def encode_into(fh):
+        pq.write_table(arrow, _HashingWriter(fh, digest), **parquet_options(arrow.schema))
+
+    _write_file(path, encode_into)
+    _write_file(checksum_path(path), f"{digest.hexdigest()}  {path.name}\n".encode())
+
+
+class _HashingWriter(io.RawIOBase):
+    """A binary file that feeds what is written to a hash on the way through."""
+
+    def __init__(self, fh, digest):
+        super().__init__()
+        self._fh, self._digest = fh, digest
+
+    def writable(self):
+        return True
+
+    def write(self, data):
+        self._digest.update(data)
+        return self._fh.write(data)
+
+
+def _arrow_table(table, i):
     if not isinstance(table, pd.DataFrame):
         raise TypeError(
             f"task({i}) returned {type(table).__name__}; expected a pandas.DataFrame"
         )
-    sink = pa.BufferOutputStream()
-    arrow = pa.Table.from_pandas(table, preserve_index=False)
-    pq.write_table(arrow, sink, **parquet_options(arrow.schema))
-    return sink.getvalue().to_pybytes()
+    return pa.Table.from_pandas(table, preserve_index=False)
 
 
 def parquet_options(schema):
-    """Fast parquet settings: LZ4; dictionary encoding and min/max statistics only
-    for non-float columns (run, scenario, status: the ones worth filtering on).
+    """Fast parquet settings: LZ4; min/max statistics only for non-float columns
+    (run, scenario, status: the ones worth filtering on), dictionary encoding
+    only for those of few distinct values (not for the 64-bit run ids).
 
     Dictionary-encoding random floats costs ~6x the time of writing them and
     saves nothing (measured on a 250k-row study chunk: 0.40 s -> 0.07 s); their
-    statistics were a third of the encoding time of a 10^5-row chunk (30 -> 19 ms).
+    statistics were a third of the encoding time of a 10^5-row chunk (30 -> 19
+    ms).  Run ids are unique, so their dictionary is all cost (28 -> 24 ms).
     """
     keep = [f.name for f in schema if not pa.types.is_floating(f.type)]
-    return {"compression": "lz4", "use_dictionary": keep, "write_statistics": keep}
+    few = [f.name for f in schema
+           if not pa.types.is_floating(f.type) and not pa.types.is_int64(f.type)]
+    return {"compression": "lz4", "use_dictionary": few, "write_statistics": keep}
 
 
-def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes) -> None:
+def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes | pa.Buffer) -> None:
     """Store the encoded chunk ``i``, then its SHA-256 sidecar, both atomically.
 
     Raises
@@ -277,13 +327,15 @@ def _remove_temporaries(folder: Path) -> None:
             tmp.unlink()
 
 
-def _write_file(path: Path, data: bytes) -> None:
+def _write_file(path: Path, data) -> None:
     """Atomically replace ``path`` with ``data``; OSError -> ExecutionError."""
     _guard_os(path, _atomic_write, path, data)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _atomic_write(path: Path, data) -> None:
     """Write ``data`` to a temporary file next to ``path``, then rename it into place.
+
+    ``data``: bytes-like, or a callable ``data(fh)`` that writes to the open file.
 
     No fsync: a killed process never loses what it wrote (the kernel still has
     it), and a file torn by an OS crash or power loss fails its SHA-256 check
@@ -293,7 +345,10 @@ def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}{_TMP_MARK}{os.getpid()}-{secrets.token_hex(4)}")
     try:
         with open(tmp, "wb") as fh:
-            fh.write(data)
+            if callable(data):
+                data(fh)
+            else:
+                fh.write(data)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
