@@ -292,8 +292,12 @@ def plot_s2_heatmap(indices, output, ax=None):
     for p, q, v in rows[["parameter", "parameter_2", "value"]].itertuples(index=False):
         matrix.loc[p, q] = matrix.loc[q, p] = float(v)
     ax = _new_ax(ax)
-    sns.heatmap(matrix, annot=True, fmt=".2f", cmap="vlag", center=0.0, square=True,
-                mask=matrix.isna(), cbar_kws={"label": "S2 [-]"}, ax=ax)
+    # a colour scale symmetric about 0 (S2 estimates can be slightly negative);
+    # limits rather than seaborn's center=, whose recentred colormap calls a
+    # deprecated matplotlib method
+    vrange = float(np.nanmax(np.abs(matrix.to_numpy()))) or 1.0
+    sns.heatmap(matrix, annot=True, fmt=".2f", cmap="vlag", vmin=-vrange, vmax=vrange,
+                square=True, mask=matrix.isna(), cbar_kws={"label": "S2 [-]"}, ax=ax)
     ax.set_xlabel("parameter")
     ax.set_ylabel("parameter")
     ax.set_title(f"second-order Sobol' indices of {output}")
