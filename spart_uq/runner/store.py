@@ -111,7 +111,8 @@ def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame) -> None
     Used where the chunk is computed on this machine (loky workers, a run in
     one process).  The bytes are those of :func:`encode_chunk`, hashed as they
     are written: no in-memory copy of the file, whose growing buffer cost a
-    10^5-row chunk ~40 ms of page faults (70 -> 43 ms in all, with the write).
+    10^5-row chunk ~40 ms of page faults (40 new chunks of a study: 86 -> 45 ms
+    each to encode, hash and write).
     Atomic and with the same errors as :func:`write_chunk`; TypeError as
     :func:`encode_chunk`.
     """
