@@ -201,7 +201,7 @@ def _execute(pool, task: Callable, pending: list[int], recorder: _Recorder) -> l
     return retried
 
 
-def _retry(pool, task: Callable, i: int, out_dir) -> bytes:
+def _retry(pool, task: Callable, i: int, out_dir) -> bytes | None:
     """Chunk ``i`` computed alone after its worker died; ExecutionError if it dies again."""
     try:
         return pool.run_isolated(task, i)

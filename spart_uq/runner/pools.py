@@ -3,14 +3,14 @@
 A pool offers two methods, used by :mod:`spart_uq.runner.execute`:
 
 ``map_unordered(task, indices)``
-    Generator of ``(i, data)`` pairs, ``data`` being the encoded chunk
-    (:func:`~spart_uq.runner.store.encode_chunk`), or None where the pool stored
-    it itself (:func:`~spart_uq.runner.store.store_chunk`), in completion order; chunks are
-    submitted in the order of ``indices``. A worker process that dies ends the
+    Generator of ``(i, data)`` pairs in completion order, ``data`` being the
+    encoded chunk (:func:`~spart_uq.runner.store.encode_chunk`, dask), or None
+    where the pool stored it itself (:func:`~spart_uq.runner.store.store_chunk`,
+    this module's pools); chunks are submitted in the order of ``indices``. A worker process that dies ends the
     generator with :class:`WorkerDied` naming the chunks that may have been on it
     (loky cannot say which one killed it, so all chunks dispatched and not returned).
 ``run_isolated(task, i)``
-    Encoded chunk ``i`` computed alone in a worker process, so that a death can be
+    Chunk ``i`` (its data as above) computed alone in a worker process, so that a death can be
     blamed on it; raises :class:`WorkerDied` if that worker dies too.
 
 An exception raised by the task itself propagates unchanged.
@@ -58,7 +58,7 @@ class WorkerDied(Exception):
 
 
 def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
-    """Evaluate ``task(i)`` and encode it (runs in the worker).
+    """Evaluate ``task(i)`` and encode it (runs in a dask worker, which sends the bytes back).
 
     Returns
     -------
@@ -79,7 +79,8 @@ def compute_and_store(task: Callable, i: int, out_dir) -> tuple[int, None]:
 
 
 class SequentialPool:
-    """Chunks evaluated one after another in the calling process (``jobs=1``).
+    """Chunks evaluated one after another in the calling process (``jobs=1``),
+    each stored in ``store_in`` as it is computed.
 
     There is no fault isolation: a task that kills its process kills the run.
     """
@@ -87,22 +88,17 @@ class SequentialPool:
     name = "sequential"
     workers = 1
 
-    def __init__(self, store_in=None):
-        self.store_in = store_in  # folder to store the chunks in, if any
+    def __init__(self, store_in):
+        self.store_in = store_in  # folder the chunks are stored in
 
-    def _call(self, task, i):
-        if self.store_in is None:
-            return compute_chunk(task, i)
-        return compute_and_store(task, i, self.store_in)
-
-    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
-        """Yield ``(i, data)`` for each index in order."""
+    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
+        """Yield ``(i, None)`` for each index in order, once the chunk is stored."""
         for i in indices:
-            yield self._call(task, i)
+            yield compute_and_store(task, i, self.store_in)
 
-    def run_isolated(self, task: Callable, i: int) -> bytes:  # pragma: no cover
+    def run_isolated(self, task: Callable, i: int) -> None:  # pragma: no cover
         """Not reachable: a sequential run never sees a worker die."""
-        return self._call(task, i)[1]
+        return compute_and_store(task, i, self.store_in)[1]
 
 
 class LokyPool:
@@ -112,21 +108,21 @@ class LokyPool:
     ----------
     workers : int
         Number of worker processes, >= 2 (with 1, joblib would run in-process).
+    store_in : path
+        Folder the workers store their chunks in themselves.
     """
 
     name = "loky"
 
-    def __init__(self, workers: int, store_in=None):
+    def __init__(self, workers: int, store_in):
         self.workers = max(int(workers), 2)
-        self.store_in = store_in  # folder the workers write their chunks to, if any
+        self.store_in = store_in
 
     def _call(self, task, i):
-        if self.store_in is None:
-            return joblib.delayed(compute_chunk)(task, i)
         return joblib.delayed(compute_and_store)(task, i, self.store_in)
 
-    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, bytes]]:
-        """Yield ``(i, data)`` as chunks finish; see the module docstring."""
+    def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
+        """Yield ``(i, None)`` as chunks are stored; see the module docstring."""
         dispatched: list[int] = []
         returned: set[int] = set()
 
@@ -149,8 +145,8 @@ class LokyPool:
         except TerminatedWorkerError as exc:
             raise WorkerDied(i for i in dispatched if i not in returned) from exc
 
-    def run_isolated(self, task: Callable, i: int) -> bytes:
-        """Encoded chunk ``i``, computed alone in a worker process."""
+    def run_isolated(self, task: Callable, i: int) -> None:
+        """Chunk ``i``, computed and stored alone in a worker process."""
         try:
             ((_, data),) = self._parallel()([self._call(task, i)])
         except TerminatedWorkerError as exc:
