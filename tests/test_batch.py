@@ -262,52 +262,54 @@ def test_rows_that_never_stop_are_kept_with_their_status(tmp_path):
 
 # -- samples.parquet assembled while the chunks run -----------------------------------
 
-def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, tmp_path):
-    from spart_uq.studies.run import SamplesAssembler
+@pytest.fixture
+def chunk_folder(mc_reference, tmp_path):
+    """A folder holding a copy of the reference run's 4 chunks."""
     folder = tmp_path / "copy"
     shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
+    return folder
+
+
+def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, chunk_folder):
+    from spart_uq.studies.run import SamplesAssembler
     want = (mc_reference.out_dir / "samples.parquet").read_bytes()
     for order in ([3, 1, 0, 2], [0, 1, 2, 3], [2, 3, 1, 0]):
-        with SamplesAssembler(folder, 4) as assembler:
+        with SamplesAssembler(chunk_folder, 4) as assembler:
             for i in order:
                 time.sleep(0.01)      # the thread waits for chunk 0 meanwhile
                 assembler.ready(i)
-        assert (folder / "samples.parquet").read_bytes() == want, order
-        assert not (folder / "samples.parquet.tmp").exists()
+        assert (chunk_folder / "samples.parquet").read_bytes() == want, order
+        assert not (chunk_folder / "samples.parquet.tmp").exists()
 
 
-def test_samples_assembly_stops_cleanly_on_an_error(mc_reference, tmp_path):
+def test_samples_assembly_stops_cleanly_on_an_error(chunk_folder):
     from spart_uq.runner import ExecutionError
     from spart_uq.studies.run import SamplesAssembler
-    folder = tmp_path / "copy"
-    shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
     # the run fails after two chunks: no samples.parquet, no temporary file, the error is the run's
     with pytest.raises(RuntimeError, match="chunk 2 failed"):
-        with SamplesAssembler(folder, 4) as assembler:
+        with SamplesAssembler(chunk_folder, 4) as assembler:
             assembler.ready(0)
             assembler.ready(1)
             raise RuntimeError("chunk 2 failed")
-    assert not (folder / "samples.parquet").exists()
-    assert not (folder / "samples.parquet.tmp").exists()
+    assert not (chunk_folder / "samples.parquet").exists()
+    assert not (chunk_folder / "samples.parquet.tmp").exists()
     # a chunk file that cannot be read: one ExecutionError naming samples.parquet, after the run
-    (folder / "chunks" / "chunk-000001.parquet").write_bytes(b"not parquet")
+    (chunk_folder / "chunks" / "chunk-000001.parquet").write_bytes(b"not parquet")
     with pytest.raises(ExecutionError, match="samples.parquet"):
-        with SamplesAssembler(folder, 4) as assembler:
+        with SamplesAssembler(chunk_folder, 4) as assembler:
             for i in range(4):
                 assembler.ready(i)
-    assert not (folder / "samples.parquet").exists()
-    assert not (folder / "samples.parquet.tmp").exists()
+    assert not (chunk_folder / "samples.parquet").exists()
+    assert not (chunk_folder / "samples.parquet.tmp").exists()
 
 
-def test_samples_assembly_that_cannot_write_names_the_file(mc_reference, tmp_path):
+def test_samples_assembly_that_cannot_write_names_the_file(chunk_folder):
     from spart_uq.runner import ExecutionError
     from spart_uq.studies.run import SamplesAssembler
-    folder = tmp_path / "copy"
-    shutil.copytree(mc_reference.out_dir / "chunks", folder / "chunks")
-    (folder / "samples.parquet.tmp").mkdir()        # the temporary file cannot be opened
+    (chunk_folder / "samples.parquet.tmp").mkdir()        # the temporary file cannot be opened
     with pytest.raises(ExecutionError, match=r"cannot write .*samples\.parquet: "):
-        with SamplesAssembler(folder, 4) as assembler:
+        with SamplesAssembler(chunk_folder, 4) as assembler:
             for i in range(4):
                 assembler.ready(i)
-    assert not (folder / "samples.parquet").exists()
-    assert len(list((folder / "chunks").glob("chunk-*.parquet"))) == 4   # the chunks stay
+    assert not (chunk_folder / "samples.parquet").exists()
+    assert len(list((chunk_folder / "chunks").glob("chunk-*.parquet"))) == 4   # the chunks stay

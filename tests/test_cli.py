@@ -69,7 +69,6 @@ def test_missing_study_file(tmp_path, capsys, command):
     assert not (tmp_path / "out").exists()
 
 
-
 R0_STUDY = """
 [study]
 name = "r0"
