@@ -349,6 +349,16 @@ def test_missing_dask_names_the_extra(tmp_path, monkeypatch):
         run(toy(), tmp_path, backend="dask")
 
 
+def test_missing_dask_with_fresh_deletes_nothing(tmp_path, monkeypatch):
+    run(toy(), tmp_path)
+    before = sorted(p.name for p in (tmp_path / "chunks").iterdir())
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(ExecutionError, match="optional extra"):
+        run(toy(), tmp_path, backend="dask", fresh=True)
+    assert sorted(p.name for p in (tmp_path / "chunks").iterdir()) == before
+    assert run(toy(), tmp_path).reused == N
+
+
 def test_second_writer_is_refused(tmp_path):
     with store.folder_lock(tmp_path):
         with pytest.raises(ExecutionError, match="another run"):

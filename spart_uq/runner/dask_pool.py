@@ -24,11 +24,16 @@ from collections.abc import Callable, Iterator
 from .errors import ExecutionError
 from .pools import WorkerDied, compute_chunk
 
-__all__ = ["CONNECT_TIMEOUT_S", "DaskPool", "dask_pool"]
+__all__ = ["CONNECT_TIMEOUT_S", "DaskPool", "dask_pool", "require_dask"]
 
 CONNECT_TIMEOUT_S = 10.0  # [s] wait for a scheduler to answer, or for its first worker
 _MISSING = "backend 'dask' needs the optional extra: pip install 'spart_uq[dask]'"
 _IN_FLIGHT_PER_WORKER = 2  # chunks submitted ahead per worker thread
+
+
+def require_dask() -> None:
+    """Raise ExecutionError (how to install it) if dask.distributed is missing."""
+    _import_distributed()
 
 
 def _import_distributed():

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from tqdm import tqdm
 
-from .dask_pool import dask_pool
+from .dask_pool import dask_pool, require_dask
 from .errors import ExecutionError
 from .pools import LokyPool, SequentialPool, WorkerDied
 from .store import chunk_state, chunks_dir, folder_lock, prepare_folder, write_chunk
@@ -123,6 +123,8 @@ def run_chunks(
         Whatever ``task`` raises, unchanged (after storing the finished chunks).
     """
     _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk)
+    if backend == "dask":
+        require_dask()  # before --fresh deletes anything
     start = time.perf_counter()
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     with folder_lock(out_dir):
