@@ -29,7 +29,8 @@ def _parser():
     r.add_argument("--scheduler", help="address of a running dask scheduler, e.g. "
                    "tcp://10.0.0.5:8786 (default: start a LocalCluster)")
     r.add_argument("--chunk-rows", type=int, default=None, help="model runs per chunk")
-    r.add_argument("--fresh", action="store_true", help="discard earlier chunks in the folder")
+    r.add_argument("--fresh", action="store_true",
+                   help="discard the earlier run in the folder (chunks, tables, figures, report)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     c = sub.add_parser("check", help="validate a study file without running it")
     c.add_argument("study")

@@ -232,6 +232,32 @@ def test_refused_study_leaves_the_folder_untouched(mc_reference, tmp_path, resee
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
 
 
+def test_table_study_in_a_monte_carlo_folder_is_refused(mc_reference, tmp_path, capsys):
+    """The deterministic table writes no chunks: its study.toml check refuses the folder."""
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    table1 = TESTS.parent / "studies" / "table1.toml"
+    assert main(["run", str(table1), "--out", str(folder), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "spart_mc_batch" in err and "--fresh" in err and len(err.splitlines()) == 1, err
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+
+
+def test_fresh_removes_the_earlier_study_s_files_only(mc_reference, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    (folder / "notes.txt").write_text("mine")
+    old = {p.name for p in folder.iterdir()}
+    assert {"chunks", "samples.parquet", "summary.csv", "report.md"} <= old
+    table1 = TESTS.parent / "studies" / "table1.toml"
+    assert main(["run", str(table1), "--out", str(folder), "--quiet", "--fresh"]) == 0
+    new = {p.name for p in folder.iterdir()}
+    assert new == {"notes.txt", "table1.csv", "fig1.png", "fig2.png", "table1_deviation.png",
+                   "report.md", "study.toml"}
+    assert (folder / "study.toml").read_bytes() == table1.read_bytes()
+
+
 # -- failing model rows -----------------------------------------------------------------
 
 def test_rows_that_never_stop_are_kept_with_their_status(tmp_path):

@@ -14,9 +14,10 @@ import pyarrow.parquet as pq
 
 from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
-from ..runner import ExecutionError, chunk_paths, iter_chunks, read_chunks, run_chunks
-from ..runner.store import os_error_reason, parquet_options
-from .config import Study, StudyError, load_study
+from ..runner import (ExecutionError, StaleRunError, chunk_paths, iter_chunks, read_chunks,
+                      run_chunks)
+from ..runner.store import MANIFEST_NAME, folder_lock, os_error_reason, parquet_options
+from .config import Study, StudyError, load_study, parse_study
 from .evaluate import Evaluator
 
 DEFAULT_ROOT = Path("outputs")
@@ -49,7 +50,9 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     jobs : int, optional -- worker processes (default: all cores).
     backend : {'loky', 'dask'} -- joblib's process pool or a dask.distributed cluster.
     scheduler : str, optional -- address of a running dask scheduler.
-    fresh : bool -- discard chunks of an earlier run in ``out`` and start over.
+    fresh : bool -- discard an earlier run in ``out`` (its chunks, tables, figures and
+        report) and start over; without it, a folder that holds another study's
+        results is refused (StaleRunError) and left as it is.
     chunk_rows : int, optional -- model runs per chunk (overrides the file's [run]).
     progress : bool -- show progress bars on stderr.
 
@@ -65,6 +68,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
         study = replace(study, chunk_rows=chunk_rows)
     out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
     _prepare(out_dir)
+    _claim_folder(study, out_dir, fresh)
     result = StudyResult(study, out_dir)
     t0 = time.perf_counter()
     if study.method == "table1":
@@ -122,6 +126,58 @@ def _prepare(out_dir):
     except OSError as e:
         raise ExecutionError(f"cannot create the output folder {out_dir}: "
                              f"{e.strerror or e}") from None
+
+
+def _claim_folder(study, out_dir, fresh):
+    """Refuse a folder that holds another study's results, or with ``fresh`` clear them.
+
+    A run keeps a copy of its study file in the folder (``study.toml``); a
+    folder whose copy differs from ``study`` belongs to another study (another
+    seed, method, or any edit).  Chunked studies are also checked chunk folder by
+    chunk folder (:func:`~spart_uq.runner.run_chunks`); this check covers the
+    deterministic table and the tables, figures and report around the chunks.
+    """
+    kept = out_dir / "study.toml"
+    ours = kept.is_file() or (out_dir / "chunks" / MANIFEST_NAME).is_file()
+    if fresh:
+        if ours:
+            with folder_lock(out_dir):
+                _clear_run(out_dir)
+        return
+    try:
+        old = kept.read_text(encoding="utf-8") if kept.is_file() else None
+    except (OSError, UnicodeDecodeError) as e:
+        raise StaleRunError(f"{out_dir}: cannot read its study.toml ({e}); use --fresh to "
+                            "start over or another --out") from None
+    if old is not None and old != study.source:
+        raise StaleRunError(f"{out_dir} holds the results of {_describe(old)}, not of "
+                            f"{study.path} ({_describe(study.source)}); use --fresh to "
+                            "start over or another --out")
+
+
+def _describe(text):
+    """A study file's text in a few words: name, method and seed."""
+    try:
+        s = parse_study(text)
+    except (StudyError, ValueError, TypeError):
+        return "another study file"
+    return f"study '{s.name}' ({s.method}, seed {s.seed})"
+
+
+def _clear_run(out_dir):
+    """Delete what an earlier run wrote in ``out_dir``: chunks, variants, samples,
+    tables, figures, report and study copy (the folder itself and other files stay)."""
+    paths = [out_dir / n for n in ("chunks", "variants", "samples.parquet",
+                                   "samples.parquet.tmp", "report.md", "study.toml")]
+    paths += sorted(out_dir.glob("*.csv")) + sorted(out_dir.glob("*.png"))
+    for p in paths:
+        try:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            elif p.exists() or p.is_symlink():
+                p.unlink()
+        except OSError as e:
+            raise ExecutionError(f"--fresh: cannot remove {p}: {e.strerror or e}") from None
 
 
 def _copy_study(path, out_dir):
