@@ -217,6 +217,10 @@ def _check_range(name, value):
     if not hi_inc:
         bad |= v == hi
     if np.any(bad):
-        first = v[bad].flat[0] if v.ndim else float(v)
         allowed = f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
-        raise ValueError(f"input {name!r} must be finite and in {allowed}; got {first!r}")
+        if v.ndim:
+            i = int(np.flatnonzero(bad.ravel())[0])
+            got = f"row {i} is {float(v.ravel()[i])!r}"
+        else:
+            got = f"got {float(v)!r}"
+        raise ValueError(f"input {name!r} must be finite and in {allowed}; {got}")

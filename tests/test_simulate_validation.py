@@ -133,7 +133,8 @@ def test_non_finite_value(field, bad):
     raises_naming(ValueError, {field: bad}, field, r"finite")
     # ... also when only one row of an array has it
     good = model.NOMINAL.get(field, 1.0)
-    raises_naming(ValueError, {field: [good, bad, good]}, field, r"finite")
+    msg = raises_naming(ValueError, {field: [good, bad, good]}, field, r"finite")
+    assert "row 1 is" in msg, msg    # which row, as for M_ch >= M0
 
 
 def test_explicit_nan_inertia_is_rejected():

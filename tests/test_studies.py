@@ -449,6 +449,12 @@ BAD = {
     "unknown output": ([('outputs = ["L_tot"]', 'outputs = ["depth"]')], "",
                        ["study.outputs", "depth"]),
     "invalid TOML": ([("N = 64", "N = = 64")], "", ["not valid TOML", "line"]),
+    "out-of-range [fixed] value": ([], "[fixed]\nbeta_deg = 95.0\n",
+                                   ["fixed.beta_deg", "(0, 90)", "95"]),
+    "out-of-range [scenario] value": ([("row = 2", "M0 = -5.0\nM_ch = 1.0\nV_ent = 280.0")],
+                                      "", ["scenario.M0", "(0, inf)"]),
+    "unknown row in rows": ([("row = 2", "rows = [9]")], "", ["scenario.rows", "9", "1-6"]),
+    "unknown row": ([("row = 2", "row = 7")], "", ["scenario.row:", "7", "1-6"]),
 }
 
 

@@ -177,9 +177,17 @@ def _fixed(t):
             raise ValueError(f"fixed.{k}: unknown input; allowed: {', '.join(ALL_INPUTS)}")
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise TypeError(f"fixed.{k}: must be a number; got {v!r}")
-        model._check_range(k, float(v))
+        _check_named(f"fixed.{k}", k, float(v))
         out[k] = float(v)
     return out
+
+
+def _check_named(where, k, v):
+    """model's range check of input ``k``, its message prefixed with the file's key."""
+    try:
+        model._check_range(k, v)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
 
 
 def _inputs(t, fixed, method, allowed=ALL_INPUTS):
@@ -227,13 +235,14 @@ def _scenarios(t, fixed, inputs, method):
         raise TypeError(f"scenario.rows: must be a list of Table 1 row numbers; got {rows!r}")
     if len(rows) > 1 and method in ("sobol", "morris"):
         raise ValueError(f"scenario.rows: method {method!r} takes one scenario; use 'row'")
+    key = "row" if "row" in t else "rows"
     for r in rows:
         if r not in TABLE1_ROWS:
-            raise ValueError(f"scenario.row: {r} is not a Table 1 row; allowed: 1-6")
+            raise ValueError(f"scenario.{key}: {r} is not a Table 1 row; allowed: 1-6")
     for k, v in explicit.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise TypeError(f"scenario.{k}: must be a number; got {v!r}")
-        model._check_range(k, float(v))
+        _check_named(f"scenario.{k}", k, float(v))
         if k in inputs:
             raise ValueError(f"scenario.{k}: also an uncertain input")
     base = [dict(zip(("M0", "M_ch", "V_ent"), TABLE1_ROWS[r]), row=r) for r in rows] or [{}]
