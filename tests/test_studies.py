@@ -154,6 +154,10 @@ def test_table1_rows_1_to_5_within_7_percent_of_the_paper(table1_run):
             assert abs(dev) <= TOLERANCE, f"row {row} {q}: model {model:.4g}, paper {paper}"
             checked += 1
     assert checked == 21  # row 1: L_in, L_tot; rows 2-5: five cells each, less row 4 L_in
+    assert t.loc[(1, "T_ps"), "kind"] == "paper is 0"
+    assert t.loc[(1, "L_vopt"), "kind"] == "no paper value"
+    misprint = t.loc[(4, "L_in"), "model"]
+    assert f"the model gives {misprint:.1f} m" in (table1_run.out_dir / "report.md").read_text()
 
 
 def test_table1_report_embeds_its_figures(table1_run):

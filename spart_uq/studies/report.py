@@ -92,12 +92,15 @@ def _table1_section(result, figs):
     t = result.tables["table1"]
     checked = t[t.kind == "check"]
     worst = checked.loc[checked.rel_dev.abs().idxmax()]
+    misprint = t[t.kind == "misprint"]
+    gives = (f"the model gives {misprint.model.iloc[0]:.1f} m" if len(misprint)
+             else "no such cell in this run")
     text = [
         "## Table 1: paper against model",
         f"Cells marked `check` must be within {TOLERANCE:.0%} of the paper: "
         f"{int(checked.within_tol.sum())} of {len(checked)} are; the largest deviation is "
         f"{worst.rel_dev:+.1%} ({worst.quantity}, row {worst.row}).  `misprint`: row 4's "
-        "L_in = 6.4 m breaks the trend of its column (the model gives about 64 m).  "
+        f"L_in = 6.4 m breaks the trend of its column ({gives}).  "
         "`reported`: L_v0 and row 6, compared but not required to match (see the docs).",
         md_table(t.drop(columns=["M0", "M_ch", "V_ent"]).assign(
             rel_dev=lambda d: (100 * d.rel_dev).round(2)).rename(

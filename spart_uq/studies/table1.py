@@ -23,7 +23,8 @@ TOLERANCE = 0.07  # the issue's check: within 7 % of the paper
 def check_kind(row, quantity):
     """'check' (must be within 7 %), 'misprint' (row 4's L_in) or 'reported'.
 
-    Cells where the paper prints a dash or 0 are 'no paper value' (see :func:`table1`).
+    Cells where the paper prints a dash are 'no paper value', and a 0 (no relative
+    deviation exists) 'paper is 0' (see :func:`table1`).
     """
     if row == 4 and quantity == "L_in":
         return "misprint"
@@ -47,7 +48,8 @@ def table1(model_options, fixed=None):
         for q in QUANTITIES:
             paper, mod = PAPER.loc[r, q], float(res[q].iloc[i])
             dev = mod / paper - 1 if np.isfinite(paper) and paper != 0 else np.nan
-            kind = check_kind(int(r), q) if np.isfinite(dev) else "no paper value"
+            kind = (check_kind(int(r), q) if np.isfinite(dev)
+                    else "paper is 0" if paper == 0 else "no paper value")
             ok = bool(abs(dev) <= TOLERANCE) if np.isfinite(dev) else np.nan
             out.append((int(r), M0[i], M_ch[i], V_ent[i], q, paper, mod, dev, kind, ok))
     return pd.DataFrame(out, columns=["row", "M0", "M_ch", "V_ent", "quantity", "paper", "model",
