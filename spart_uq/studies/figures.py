@@ -307,6 +307,9 @@ def plot_s2_heatmap(indices, output, ax=None):
 def plot_morris(indices, output, ax=None):
     """Morris screening: mu* (with its interval) against sigma, one labelled point per parameter.
 
+    Points too close together to label (:func:`_label_groups`) are named, group
+    by group, to the right of the axes.
+
     Parameters
     ----------
     indices : pandas.DataFrame
@@ -332,13 +335,41 @@ def plot_morris(indices, output, ax=None):
     sns.scatterplot(x=mu.to_numpy(), y=sigma.to_numpy(), s=40, ax=ax)
     ax.errorbar(mu, sigma, xerr=table[("conf", "mu_star")].to_numpy(), fmt="none",
                 ecolor="gray", capsize=3, linewidth=1)
-    for name, xv, yv in zip(table.index, mu, sigma):
-        ax.annotate(str(name), (xv, yv), xytext=(4, 4), textcoords="offset points")
+    crowded = []
+    for names, xv, yv in _label_groups(table.index, mu.to_numpy(), sigma.to_numpy()):
+        if len(names) == 1:
+            ax.annotate(names[0], (xv, yv), xytext=(4, 4), textcoords="offset points")
+        else:
+            crowded.append(", ".join(names))
+    if crowded:  # labels there would overlap: named in a box instead
+        ax.text(1.02, 1.0, "too close to label\n(see the table):\n\n" + "\n".join(crowded),
+                transform=ax.transAxes, va="top", ha="left", fontsize="small")
     unit = UNITS.get(output, "-")
     ax.set_xlabel(f"μ* of {output} [{unit}]")
     ax.set_ylabel(f"σ of {output} [{unit}]")
     ax.set_title(f"Morris screening of {output}")
     return ax
+
+
+def _label_groups(names, x, y, radius=0.06):
+    """Points closer than ``radius`` (in units of each axis' span) share one label.
+
+    Returns (names, x, y) per group, largest x first, at the group's highest
+    point; each point joins the group of the first larger point near it.
+    """
+    span = [max(float(np.ptp(v)), 1e-300) for v in (x, y)]
+    order = np.argsort(-x, kind="stable")
+    groups = []
+    for i in order:
+        for g in groups:
+            j = g[0]
+            if np.hypot((x[i] - x[j]) / span[0], (y[i] - y[j]) / span[1]) < radius:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return [([str(names[k]) for k in g], x[g[int(np.argmax(y[g]))]], float(np.max(y[g])))
+            for g in groups]
 
 
 def plot_convergence(convergence, output, ax=None):
@@ -372,6 +403,8 @@ def plot_convergence(convergence, output, ax=None):
         lo, hi = group["value"] - group["conf"], group["value"] + group["conf"]
         ax.fill_between(group["N"], lo, hi, color=palette[param], alpha=0.15, linewidth=0)
     ax.set_xscale("log", base=2)
+    sns.move_legend(ax, "upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
+                    fontsize="small")      # outside: the curves fill the plot
     ax.set_xlabel("base sample size N [-]")
     ax.set_ylabel("Sobol' index [-]")
     ax.set_title(f"convergence of the Sobol' indices of {output}")
@@ -382,6 +415,9 @@ def plot_convergence(convergence, output, ax=None):
 
 def plot_band(band, paper=None, output="L_tot", ax=None, *, color=None):
     """5-95 % band and median of one output over the propellant mass M_ch (Fig. 2).
+
+    Where every q05 equals its q95 (a deterministic run, e.g. the Table 1
+    study), the line is drawn alone and labelled ``model``: there is no band.
 
     Parameters
     ----------
@@ -408,10 +444,12 @@ def plot_band(band, paper=None, output="L_tot", ax=None, *, color=None):
                          f"{sorted(map(str, band['output'].unique()))}")
     ax = _new_ax(ax)
     color = "C0" if color is None else color
-    ax.fill_between(rows["M_ch"], rows["q05"], rows["q95"], color=color, alpha=0.25,
-                    linewidth=0, label=f"{output}, 5–95 %")
+    spread = not np.array_equal(rows["q05"].to_numpy(), rows["q95"].to_numpy())
+    if spread:
+        ax.fill_between(rows["M_ch"], rows["q05"], rows["q95"], color=color, alpha=0.25,
+                        linewidth=0, label=f"{output}, 5–95 %")
     sns.lineplot(x=rows["M_ch"].to_numpy(), y=rows["q50"].to_numpy(), color=color,
-                 marker="o", label=f"{output}, median", ax=ax)
+                 marker="o", label=f"{output}, {'median' if spread else 'model'}", ax=ax)
     if paper is not None:
         _draw_paper(paper, output, color, ax)
     ax.set_xlabel("propellant mass M_ch [kg]")
@@ -457,7 +495,9 @@ def plot_fig1(band, paper=None, ax=None):
     handles, labels = ax.get_legend_handles_labels()
     more_handles, more_labels = twin.get_legend_handles_labels()
     twin.get_legend().remove()
-    ax.legend(handles + more_handles, labels + more_labels, loc="best", fontsize="small")
+    # below the axes: "best" on ax cannot see the twin's lines and markers
+    ax.legend(handles + more_handles, labels + more_labels, loc="upper center",
+              bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize="small", frameon=False)
     return ax
 
 

@@ -81,10 +81,12 @@ def _settings(result):
                   f"- fixed: {s.fixed or 'paper nominal values'}",
                   f"- scenarios: {[dict(x) for x in s.scenarios]}"]
         for name, st in result.runs.items():
+            where = (f"backend {st.backend}, jobs {st.jobs}" if st.computed
+                     else "nothing to compute")
             lines.append(f"- runs ({name}): {st.n_chunks} chunks, {len(st.computed)} computed, "
                          f"{st.reused} reused from disk, {len(st.recomputed_corrupt)} damaged "
-                         f"and recomputed, {len(st.retried)} retried after a worker died, "
-                         f"backend {st.backend or '-'}, jobs {st.jobs}")
+                         f"and recomputed, {len(st.retried)} retried after a worker died; "
+                         f"{where}")
     return "\n".join(lines)
 
 
@@ -143,25 +145,31 @@ def _deterministic_band(runs):
 SUMMARY_NOTE = (
     f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples) up to "
     f"{BOOTSTRAP_MAX:,} runs; beyond, the normal interval of the mean and the distribution-free "
-    "order-statistic interval of each quantile. Probabilities have Wilson intervals.")
+    "order-statistic interval of each quantile. Probabilities have Wilson intervals. "
+    "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %).")
 
 
 def _uq_sections(result, figs):
     s, tables = result.study, result.tables
     text = ["## Summary statistics", md_table(tables["summary"]),
             SUMMARY_NOTE.format(s.settings.get("conf_level", 0.95))]
+    pooled = _pooled(s)
+    if pooled:
+        text.append(f"These statistics are pooled over {pooled}; the quantiles of each "
+                    "scenario are in the bands below.")
     if len(result.variants) > 1:
         text += ["## How the 8-10 % claim depends on the modelling choices", _variants(result)]
     if "indices" in tables:
         text += ["## Sensitivity indices", md_table(tables["indices"])]
     text += ["## Run status", md_table(tables["status_counts"])]
     sample = result.sample
+    of = _sample_note(result)
     if s.needs_gain and sample is not None:
         figs.add("depth_distributions.png", "Distribution of the total depth of the spinning "
-                 "SPART and of its non-spinning twin over the sampled inputs.",
+                 f"SPART and of its non-spinning twin over the sampled inputs{of}.",
                  fg.plot_depth_distributions, sample)
         figs.add("gain_ecdf.png", "Empirical CDF of the spin gain G; the paper's 8-10 % band is "
-                 "shaded.", fg.plot_gain_ecdf, sample)
+                 f"shaded{of}.", fg.plot_gain_ecdf, sample)
     ind = tables.get("indices")
     for o in s.outputs:
         if s.method == "sobol":
@@ -180,7 +188,7 @@ def _uq_sections(result, figs):
     top = _top_two(result)
     if s.needs_gain and sample is not None and top:
         figs.add("gain_vs_inputs.png", f"Spin gain against its two most influential inputs, "
-                 f"{top[0]} and {top[1]}.", fg.plot_gain_vs_inputs, sample, top[0], top[1])
+                 f"{top[0]} and {top[1]}{of}.", fg.plot_gain_vs_inputs, sample, top[0], top[1])
     if "band" in tables:
         b = tables["band"]
         paper = _paper_points(sorted({sc["row"] for sc in s.scenarios if sc.get("row")}))
@@ -191,6 +199,29 @@ def _uq_sections(result, figs):
                  paper=paper[paper.output == "L_tot"], output="L_tot")
         text += ["## Bands over M_ch", md_table(b)]
     return text
+
+
+def _pooled(study):
+    """'the 5 scenarios (Table 1 rows 1, 2, ...)' for a study of several scenarios, else ''."""
+    scen = study.scenarios
+    if len(scen) < 2:
+        return ""
+    rows = [str(x["row"]) for x in scen if "row" in x]
+    named = f", Table 1 rows {', '.join(rows)}," if len(rows) == len(scen) else ""
+    return f"the {len(scen)} scenarios{named}".rstrip(",")
+
+
+def _sample_note(result):
+    """What the figures drawn from result.sample cover, when it is not every run."""
+    sample, summary, parts = result.sample, result.tables.get("summary"), []
+    n = summary[summary.statistic == "n_runs"].value if summary is not None else ()
+    n_runs = int(n.iloc[0]) if len(n) else None
+    if sample is not None and n_runs is not None and len(sample) < n_runs:
+        parts.append(f"the first {len(sample):,} of the {n_runs:,} runs")
+    pooled = _pooled(result.study)
+    if pooled:
+        parts.append(f"pooled over {pooled}")
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def _top_two(result):

@@ -343,8 +343,12 @@ def analyse(study, folder, ev):
                                                    seed=seed) for o in study.outputs],
                                ignore_index=True)
     if len(study.scenarios) > 1:
-        out["band"] = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
-                                        if o in data])
+        band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
+                                 if o in data])
+        rows = [sc.get("row") for sc in study.scenarios]
+        if all(r is not None for r in rows):   # scenario j is Table 1 row rows[j]
+            band.insert(1, "row", [rows[j] for j in band["scenario"]])
+        out["band"] = band
     out["status_counts"] = status_counts(folder, ev.n_chunks)
     return out
 
