@@ -154,6 +154,28 @@ def test_morris_labels_every_parameter(indices):
     assert ax.get_xlabel() == "μ* of L_tot [m]"
 
 
+def test_morris_names_crowded_points_beside_the_plot(indices):
+    crowd = indices.copy()
+    near = (crowd.parameter == "mu0") & crowd["index"].isin(["mu_star", "sigma"])
+    crowd.loc[near & (crowd["index"] == "mu_star"), "value"] = 2.05   # next to F0 (2.0, 1.0)
+    crowd.loc[near & (crowd["index"] == "sigma"), "value"] = 1.02
+    ax = figures.plot_morris(crowd, "L_tot")
+    texts = [t.get_text() for t in ax.texts]
+    assert "B" in texts and "F0" not in texts and "mu0" not in texts
+    box = [t for t in texts if t.startswith("too close to label")]
+    assert len(box) == 1 and "mu0, F0" in box[0]
+
+
+def test_band_of_a_deterministic_run_is_a_model_line(band):
+    flat = band.assign(q05=band.q50, q95=band.q50)
+    ax = figures.plot_band(flat, output="L_tot")
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["L_tot, model"]
+    spread = figures.plot_band(band, output="L_tot")
+    assert [t.get_text() for t in spread.get_legend().get_texts()] == ["L_tot, 5–95 %",
+                                                                        "L_tot, median"]
+    assert len(ax.collections) == len(spread.collections) - 1   # no empty 5-95 % band
+
+
 def test_convergence_log2_axis(convergence):
     ax = figures.plot_convergence(convergence, "L_tot")
     assert ax.get_xscale() == "log"

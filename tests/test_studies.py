@@ -165,6 +165,24 @@ def test_table1_report_embeds_its_figures(table1_run):
     assert {"fig1.png", "fig2.png", "table1_deviation.png"} <= pngs
 
 
+def test_band_study_over_table1_rows(tmp_path):
+    """studies/band_mch.toml with N = 500: per-row bands and pooled statistics that say so."""
+    text = (REPO / "studies" / "band_mch.toml").read_text(encoding="utf-8")
+    assert text.count("N = 20000") == 1
+    path = tmp_path / "band.toml"
+    path.write_text(text.replace("N = 20000", "N = 500"), encoding="utf-8")
+    res = run_study(path, out=tmp_path / "out", jobs=1, progress=False)
+    band = pd.read_csv(res.out_dir / "band.csv")
+    assert list(band.columns[:3]) == ["scenario", "row", "M_ch"]
+    assert sorted(set(zip(band.scenario, band.row))) == [(j, j + 1) for j in range(5)]
+    L_tot = band[band.output == "L_tot"].sort_values("M_ch")
+    assert (L_tot.q05 < L_tot.q50).all() and (L_tot.q50 < L_tot.q95).all()
+    assert L_tot.q50.is_monotonic_increasing        # Fig. 2: more propellant, deeper
+    report = (res.out_dir / "report.md").read_text(encoding="utf-8")
+    assert "pooled over the 5 scenarios, Table 1 rows 1, 2, 3, 4, 5" in report
+    assert {"fig1_band.png", "fig2_band.png"} <= check_report_figures(res)
+
+
 # -- report, figures and tables of a small SPART Sobol' study ------------------------
 
 def small_flagship_text():
