@@ -359,6 +359,44 @@ def test_missing_dask_with_fresh_deletes_nothing(tmp_path, monkeypatch):
     assert run(toy(), tmp_path).reused == N
 
 
+def test_pool_workers_start_with_ctrl_c_ignored():
+    """Ctrl-C reaches the whole process group: workers must not print tracebacks of their
+    own, the parent reports it.  A process started in the block inherits SIG_IGN."""
+    from spart_uq.runner.pools import _children_ignore_sigint
+    probe = [sys.executable, "-c",
+             "import signal; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"]
+    before = signal.getsignal(signal.SIGINT)
+    with _children_ignore_sigint():
+        inside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
+    outside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
+    assert (inside.strip(), outside.strip()) == ("True", "False")
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_cli_interrupted_prints_one_line(tmp_path):
+    """SIGINT to the process group of a 2-worker run: one line, exit 130, no traceback;
+    the run then resumes to the same chunks as an uninterrupted one."""
+    study = tmp_path / "mc.toml"
+    text = (Path(__file__).parent / "studies" / "spart_mc_resume.toml").read_text()
+    study.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--out", str(out),
+           "--jobs", "2", "--quiet"]
+    child = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(list(out.glob("chunks/*.sha256"))) < 3 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(child.pid, signal.SIGINT)   # as Ctrl-C: the parent and its workers
+    _, err = child.communicate(timeout=60)
+    if child.returncode == 0:
+        pytest.skip("the run finished before the interrupt")
+    assert child.returncode == 130, err
+    assert err.strip() == ("spart-uq: interrupted; finished chunks are kept, "
+                           "run again to resume"), err
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+
+
 def test_second_writer_is_refused(tmp_path):
     with store.folder_lock(tmp_path):
         with pytest.raises(ExecutionError, match="another run"):

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 import contextlib
+import signal
+import threading
 import warnings
 
 import joblib
@@ -41,6 +43,27 @@ def _closing_quietly(results) -> Iterator:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=r".*tasks .*(executed|processed)")
             results.close()
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Worker processes started in this block ignore SIGINT.
+
+    Ctrl-C reaches the whole process group.  The parent turns it into one line
+    and ends the workers itself; workers hit by it while starting up printed
+    tracebacks of their own.  An ignored SIGINT is inherited through fork and
+    exec (and Python then installs no KeyboardInterrupt handler), whereas a
+    handler is not, so the parent ignores SIGINT while it starts them: a Ctrl-C
+    in that fraction of a second is lost (press it again).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class WorkerDied(Exception):
@@ -136,7 +159,8 @@ class LokyPool:
         # the last one (with pre_dispatch="n_jobs", 2 workers gave 1.56x one worker
         # at 10^7 runs).  A dead worker is blamed on the running and queued chunks;
         # each is then retried alone, which finds the culprit.
-        results = self._parallel(pre_dispatch="2*n_jobs")(calls())
+        with _children_ignore_sigint():  # the pool's workers start here
+            results = self._parallel(pre_dispatch="2*n_jobs")(calls())
         try:
             with _closing_quietly(results):
                 for i, data in results:
