@@ -244,6 +244,17 @@ def test_table_study_in_a_monte_carlo_folder_is_refused(mc_reference, tmp_path, 
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
 
 
+def test_fresh_with_dask_missing_deletes_nothing(mc_reference, tmp_path, monkeypatch, capsys):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert main(["run", str(MC), "--out", str(folder), "--quiet", "--fresh",
+                 "--backend", "dask"]) == 2
+    assert "pip install 'spart_uq[dask]'" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+
+
 def test_fresh_removes_the_earlier_study_s_files_only(mc_reference, tmp_path):
     folder = tmp_path / "copy"
     shutil.copytree(mc_reference.out_dir, folder)

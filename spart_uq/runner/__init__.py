@@ -12,7 +12,7 @@ build on it.
 """
 
 from .errors import ExecutionError, StaleRunError
-from .execute import BACKENDS, RunStats, run_chunks
+from .execute import BACKENDS, RunStats, check_pool_options, run_chunks
 from .reading import chunk_paths, iter_chunks, read_chunks
 from .store import completed_chunks
 
@@ -21,6 +21,7 @@ __all__ = [
     "ExecutionError",
     "RunStats",
     "StaleRunError",
+    "check_pool_options",
     "chunk_paths",
     "completed_chunks",
     "iter_chunks",

@@ -17,7 +17,7 @@ from .errors import ExecutionError
 from .pools import LokyPool, SequentialPool, WorkerDied
 from .store import chunk_state, chunks_dir, folder_lock, prepare_folder, write_chunk
 
-__all__ = ["BACKENDS", "RunStats", "run_chunks"]
+__all__ = ["BACKENDS", "RunStats", "check_pool_options", "run_chunks"]
 
 BACKENDS = ("loky", "dask")
 
@@ -123,8 +123,6 @@ def run_chunks(
         Whatever ``task`` raises, unchanged (after storing the finished chunks).
     """
     _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk)
-    if backend == "dask":
-        require_dask()  # before --fresh deletes anything
     start = time.perf_counter()
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     with folder_lock(out_dir):
@@ -232,21 +230,30 @@ def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir) -> It
         yield LokyPool(workers, store_in=out_dir)
 
 
-def _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk) -> None:
-    """Validate the arguments of :func:`run_chunks` (TypeError / ValueError)."""
-    if not callable(task):
-        raise TypeError(f"task must be callable, got {type(task).__name__}")
-    _check_count("n_chunks", n_chunks)
+def check_pool_options(jobs, backend, scheduler) -> None:
+    """Validate the pool arguments of :func:`run_chunks` (TypeError / ValueError), and
+    that dask is installed for backend 'dask' (ExecutionError): before a run with
+    ``fresh`` deletes anything."""
     if jobs is not None:
         _check_count("jobs", jobs)
-    if rows_per_chunk is not None:
-        _check_count("rows_per_chunk", rows_per_chunk)
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler is not None and backend != "dask":
         raise ValueError(f"scheduler is only used with backend='dask', got backend={backend!r}")
     if scheduler is not None and not isinstance(scheduler, str):
         raise TypeError(f"scheduler must be an address string, got {type(scheduler).__name__}")
+    if backend == "dask":
+        require_dask()
+
+
+def _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk) -> None:
+    """Validate the arguments of :func:`run_chunks` (TypeError / ValueError)."""
+    if not callable(task):
+        raise TypeError(f"task must be callable, got {type(task).__name__}")
+    _check_count("n_chunks", n_chunks)
+    if rows_per_chunk is not None:
+        _check_count("rows_per_chunk", rows_per_chunk)
+    check_pool_options(jobs, backend, scheduler)
     if not isinstance(fingerprint, dict):
         raise TypeError(f"fingerprint must be a dict, got {type(fingerprint).__name__}")
     try:

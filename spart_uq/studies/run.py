@@ -14,8 +14,8 @@ import pyarrow.parquet as pq
 
 from ..probability import analysis
 from ..probability.sampling import lhs_design, morris_design, sobol_design
-from ..runner import (ExecutionError, StaleRunError, chunk_paths, iter_chunks, read_chunks,
-                      run_chunks)
+from ..runner import (ExecutionError, StaleRunError, check_pool_options, chunk_paths,
+                      iter_chunks, read_chunks, run_chunks)
 from ..runner.store import MANIFEST_NAME, folder_lock, os_error_reason, parquet_options
 from .config import Study, StudyError, load_study, parse_study
 from .evaluate import Evaluator
@@ -66,6 +66,8 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
         study = replace(study, chunk_rows=chunk_rows)
+    if study.method != "table1":
+        check_pool_options(jobs, backend, scheduler)   # before --fresh deletes anything
     out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
     _prepare(out_dir)
     _claim_folder(study, out_dir, fresh)
