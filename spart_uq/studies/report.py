@@ -202,13 +202,13 @@ def _uq_sections(result, figs):
 
 
 def _pooled(study):
-    """'the 5 scenarios (Table 1 rows 1, 2, ...)' for a study of several scenarios, else ''."""
+    """'the 5 scenarios, Table 1 rows 1, 2, ...' for a study of several scenarios, else ''."""
     scen = study.scenarios
     if len(scen) < 2:
         return ""
     rows = [str(x["row"]) for x in scen if "row" in x]
-    named = f", Table 1 rows {', '.join(rows)}," if len(rows) == len(scen) else ""
-    return f"the {len(scen)} scenarios{named}".rstrip(",")
+    named = f", Table 1 rows {', '.join(rows)}" if len(rows) == len(scen) else ""
+    return f"the {len(scen)} scenarios{named}"
 
 
 def _sample_note(result):
