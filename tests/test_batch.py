@@ -244,6 +244,16 @@ def test_table_study_in_a_monte_carlo_folder_is_refused(mc_reference, tmp_path, 
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
 
 
+def test_edited_study_file_is_refused_as_an_earlier_version(mc_reference, tmp_path, capsys):
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    edited = tmp_path / "edited.toml"
+    edited.write_text(MC.read_text(encoding="utf-8") + "\n# a comment\n", encoding="utf-8")
+    assert main(["run", str(edited), "--out", str(folder), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"an earlier version of {edited}" in err and "--fresh" in err, err
+
+
 def test_fresh_with_dask_missing_deletes_nothing(mc_reference, tmp_path, monkeypatch, capsys):
     folder = tmp_path / "copy"
     shutil.copytree(mc_reference.out_dir, folder)

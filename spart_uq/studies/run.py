@@ -152,9 +152,11 @@ def _claim_folder(study, out_dir, fresh):
         raise StaleRunError(f"{out_dir}: cannot read its study.toml ({e}); use --fresh to "
                             "start over or another --out") from None
     if old is not None and old != study.source:
-        raise StaleRunError(f"{out_dir} holds the results of {_describe(old)}, not of "
-                            f"{study.path} ({_describe(study.source)}); use --fresh to "
-                            "start over or another --out")
+        was, now = _describe(old), _describe(study.source)
+        what = (f"{was}, not of {study.path} ({now})" if was != now else
+                f"an earlier version of {study.path} (its study.toml differs from the file)")
+        raise StaleRunError(f"{out_dir} holds the results of {what}; use --fresh to start "
+                            "over or another --out")
 
 
 def _describe(text):
