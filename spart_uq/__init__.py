@@ -10,14 +10,16 @@ Layers, each importing only those above it in this list:
 5. :mod:`spart_uq.studies` -- study files, tables, figures and reports.
 6. :mod:`spart_uq.terminal` -- the ``spart-uq`` command line.
 """
-from .numerics import simulate
-
 __version__ = "0.1.0"
 __all__ = ["simulate", "spin_gain", "run_study", "load_study"]
 
 
 def __getattr__(name):
-    # The upper layers load on first use, so `import spart_uq` stays light.
+    # Everything loads on first use, so `import spart_uq` (and the command line's
+    # start, `--help`, and a Ctrl-C then) stays light.
+    if name == "simulate":
+        from .numerics import simulate
+        return simulate
     if name == "spin_gain":
         from .probability import spin_gain
         return spin_gain

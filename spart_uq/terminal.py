@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .runner import BACKENDS, ExecutionError
-from .studies import StudyError, check_study, run_study
+#: runner.BACKENDS, written out so that parsing the command line imports nothing heavy
+BACKENDS = ("loky", "dask")
 
 
 def _parser():
@@ -39,6 +39,14 @@ def _parser():
 
 def main(argv=None):
     args = _parser().parse_args(argv)
+    try:
+        # imported here, inside the handlers: a Ctrl-C while they load (about a
+        # second) is reported like any other
+        from .runner import ExecutionError
+        from .studies import StudyError, check_study, run_study
+    except KeyboardInterrupt:
+        print("spart-uq: interrupted", file=sys.stderr)
+        return 130
     try:
         if args.command == "check":
             s = check_study(args.study)

@@ -34,6 +34,18 @@ def assert_one_line_error(proc):
     return lines[0]
 
 
+def test_command_line_starts_light():
+    """Parsing (and --help) imports neither numpy nor the study layers: a Ctrl-C while
+    they load is caught by main(), and the backend choices are the runner's."""
+    code = ("import sys, spart_uq.terminal as t; "
+            "print(sorted(m for m in ('numpy', 'pandas', 'spart_uq.studies') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
+    from spart_uq import runner, terminal
+    assert terminal.BACKENDS == runner.BACKENDS
+
+
 def test_check_ok():
     proc = run_cli("check", STUDIES / "ishigami_sobol.toml")
     assert proc.returncode == 0, proc.stderr
