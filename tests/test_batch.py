@@ -254,6 +254,19 @@ def test_edited_study_file_is_refused_as_an_earlier_version(mc_reference, tmp_pa
     assert f"an earlier version of {edited}" in err and "--fresh" in err, err
 
 
+def test_report_says_what_the_figures_cover_and_what_a_rerun_did(tmp_path, monkeypatch):
+    from spart_uq.studies import run as run_module
+    whole = run_module.figure_sample
+    monkeypatch.setattr(run_module, "figure_sample", lambda f, n: whole(f, n, max_rows=100))
+    res = run(SOBOL, tmp_path / "s", jobs=1)
+    text = res.report.read_text(encoding="utf-8")
+    assert "shaded (the first 100 of the 512 runs)." in text
+    assert "G is a ratio (0.024 is a gain of 2.4 %)" in text
+    assert "backend sequential, jobs 1" in text
+    again = run(SOBOL, tmp_path / "s", jobs=1).report.read_text(encoding="utf-8")
+    assert "6 chunks, 0 computed, 6 reused from disk" in again and "nothing to compute" in again
+
+
 def test_fresh_with_dask_missing_deletes_nothing(mc_reference, tmp_path, monkeypatch, capsys):
     folder = tmp_path / "copy"
     shutil.copytree(mc_reference.out_dir, folder)
