@@ -172,7 +172,9 @@ class LokyPool:
     def run_isolated(self, task: Callable, i: int) -> None:
         """Chunk ``i``, computed and stored alone in a worker process."""
         try:
-            ((_, data),) = self._parallel()([self._call(task, i)])
+            with _children_ignore_sigint():  # a replacement worker may start here
+                results = self._parallel()([self._call(task, i)])
+            ((_, data),) = results
         except TerminatedWorkerError as exc:
             raise WorkerDied([i]) from exc
         return data
