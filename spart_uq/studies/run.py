@@ -152,20 +152,20 @@ def _claim_folder(study, out_dir, fresh):
         raise StaleRunError(f"{out_dir}: cannot read its study.toml ({e}); use --fresh to "
                             "start over or another --out") from None
     if old is not None and old != study.source:
-        was, now = _describe(old), _describe(study.source)
+        try:
+            was = _describe(parse_study(old))
+        except (StudyError, ValueError, TypeError):
+            was = "another study file"
+        now = _describe(study)
         what = (f"{was}, not of {study.path} ({now})" if was != now else
                 f"an earlier version of {study.path} (its study.toml differs from the file)")
         raise StaleRunError(f"{out_dir} holds the results of {what}; use --fresh to start "
                             "over or another --out")
 
 
-def _describe(text):
-    """A study file's text in a few words: name, method and seed."""
-    try:
-        s = parse_study(text)
-    except (StudyError, ValueError, TypeError):
-        return "another study file"
-    return f"study '{s.name}' ({s.method}, seed {s.seed})"
+def _describe(study):
+    """A study in a few words: name, method and seed."""
+    return f"study '{study.name}' ({study.method}, seed {study.seed})"
 
 
 def _clear_run(out_dir):
