@@ -220,3 +220,27 @@ def test_bad_problem_raises(problem, match, Y2):
 def test_bad_seed_type_raises(Y2):
     with pytest.raises(TypeError, match="seed"):
         analyze(PROBLEM, Y2, seed="0")
+
+
+@pytest.mark.parametrize("second_order", [True, False])
+def test_a_base_point_s_runs_are_consecutive_rows_of_salib_s_design(second_order):
+    # the grouping that the summary's intervals rely on: per base point the rows
+    # A, AB_1..AB_d, (BA_1..BA_d,) B, where AB_j is A with column j from B (and
+    # BA_j is B with column j from A)
+    from spart_uq.probability.analysis import sobol_rows_per_base
+    from spart_uq.probability.sampling import sobol_design
+    names, N = ["p", "q", "r"], 32
+    X = sobol_design(names, N, second_order=second_order, seed=4)
+    d, per = len(names), sobol_rows_per_base(3, second_order)
+    assert X.shape == (N * per, d)
+    A, B = X[0::per], X[per - 1::per]
+    for j in range(d):
+        AB = X[1 + j::per]
+        np.testing.assert_array_equal(np.delete(AB, j, axis=1), np.delete(A, j, axis=1))
+        np.testing.assert_array_equal(AB[:, j], B[:, j])
+        if second_order:
+            BA = X[1 + d + j::per]
+            np.testing.assert_array_equal(np.delete(BA, j, axis=1), np.delete(B, j, axis=1))
+            np.testing.assert_array_equal(BA[:, j], A[:, j])
+    # A and B are draws of their own: no row of one is a row of the other
+    assert not (A[:, None, :] == B[None, :, :]).all(axis=2).any()

@@ -1,5 +1,6 @@
 """Summary statistics of an output: intervals that cover, seeded and bounded in memory."""
 import numpy as np
+import pandas as pd
 import pytest
 
 from spart_uq.probability.analysis import BOOTSTRAP_MAX, summarize
@@ -51,3 +52,52 @@ def test_large_samples_use_order_statistic_intervals():
     sv = np.sort(v)
     assert s.loc["q50", "low"] in sv and s.loc["q50", "high"] in sv  # order statistics
     assert s.loc["q50", "low"] < 0.0 < s.loc["q50", "high"]
+
+
+def grouped_draws(rng, groups, per):
+    """Values in consecutive groups of ``per`` that are independent only between groups:
+    each group repeats one draw U - 0.1 (U uniform on [0, 1]) with a little noise of its own,
+    as the runs of a Saltelli base point repeat its coordinates."""
+    base = rng.random(groups) - 0.1
+    return (base[:, None] + 0.002 * rng.standard_normal((groups, per))).ravel()
+
+
+def test_grouped_intervals_cover_where_the_runs_of_a_group_are_alike():
+    # Y = U - 0.1: mean 0.4, q_p = p - 0.1, P(0.08 <= Y <= 0.10) = 0.02, P(Y < 0) = 0.1
+    # (the noise shifts none of these by more than 1e-4).  Over 200 samples of 300
+    # groups of 8, the 95 % intervals that treat groups as the units must cover
+    # about 95 % of the time (binomial sd 1.5 %); those that treat the 2400 values
+    # as independent are sqrt(8) too narrow and cover about half the time.
+    truth = {"mean": 0.4, "q05": -0.05, "q50": 0.4, "q95": 0.85,
+             "P(8%<=G<=10%)": 0.02, "P(G<0)": 0.1}
+    rng = np.random.default_rng(11)
+    hits = {"grouped": dict.fromkeys(truth, 0), "naive": dict.fromkeys(truth, 0)}
+    reps = 200
+    for _ in range(reps):
+        v = grouped_draws(rng, 300, 8)
+        for kind, group in (("grouped", 8), ("naive", 1)):
+            s = table(summarize(v, output="G", group=group, num_resamples=100))
+            for k, t in truth.items():
+                hits[kind][k] += s.loc[k, "low"] <= t <= s.loc[k, "high"]
+    for k in truth:
+        assert 0.89 <= hits["grouped"][k] / reps <= 0.99, (k, hits["grouped"][k])
+        assert hits["naive"][k] / reps < 0.8, (k, hits["naive"][k])
+
+
+def test_grouped_intervals_leave_out_runs_without_a_value():
+    rng = np.random.default_rng(5)
+    v = grouped_draws(rng, 400, 6)
+    holed = v.copy()
+    holed[rng.choice(v.size, 300, replace=False)] = np.nan
+    s = table(summarize(holed, output="G", group=6))
+    assert s.loc["n_runs", "value"] == v.size and s.loc["n_ok", "value"] == v.size - 300
+    for k in ("mean", "q05", "q50", "q95", "P(G<0)"):
+        assert s.loc[k, "low"] <= s.loc[k, "value"] <= s.loc[k, "high"], k
+    # independent values, grouped anyway: the groups add no correlation, so the
+    # grouped intervals have about the widths of the ungrouped ones (n > BOOTSTRAP_MAX:
+    # normal and order-statistic intervals; 2e5 values in 25,000 groups of 8)
+    w = rng.normal(size=200_000)
+    grouped, plain = table(summarize(w, output="G", group=8)), table(summarize(w, output="G"))
+    for k in ("mean", "q05", "q50", "q95", "P(G<0)"):
+        width = grouped.loc[k, "high"] - grouped.loc[k, "low"]
+        assert width == pytest.approx(plain.loc[k, "high"] - plain.loc[k, "low"], rel=0.1), k

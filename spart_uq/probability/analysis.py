@@ -41,7 +41,7 @@ def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_bas
     SALib's Saltelli design is laid out base point by base point, so a prefix
     of N' (2d + 2) rows is itself the design of N'.
     """
-    per = (2 * len(names) + 2) if second_order else (len(names) + 2)
+    per = sobol_rows_per_base(len(names), second_order)
     rows = []
     for k in range(steps - 1, -1, -1):
         n = n_base >> k
@@ -52,6 +52,11 @@ def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_bas
         df = df[df["index"].isin(["S1", "ST"])].assign(N=n)
         rows.append(df)
     return pd.concat(rows, ignore_index=True)[["output", "parameter", "index", "N", "value", "conf"]]
+
+
+def sobol_rows_per_base(d, second_order):
+    """Rows per base point of SALib's Saltelli design: A, AB_1..AB_d, (BA_1..BA_d,) B."""
+    return 2 * d + 2 if second_order else d + 2
 
 
 def morris_indices(names, X_unit, Y, *, output, levels, num_resamples, conf_level, seed):
@@ -80,19 +85,29 @@ def _require_finite(output, Y):
                          "narrow the input ranges (see samples.parquet, column status)")
 
 
-def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
+def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, group=1,
+              intervals=True):
     """Statistics of one output: n, mean, sd, 5/50/95 % quantiles with intervals.
 
-    Intervals: bootstrap percentile intervals (``num_resamples`` replicates,
-    drawn in blocks so memory stays bounded) for up to BOOTSTRAP_MAX values;
-    beyond, the mean's normal interval and the distribution-free
-    order-statistic interval of each quantile, which a bootstrap of that
-    size would only reproduce at great cost.  For the
-    spin gain G also P(8 % <= G <= 10 %) and P(G < 0) with Wilson intervals.
+    Point values are taken on every finite value.  Intervals, for independent
+    values (``group=1``): bootstrap percentile intervals (``num_resamples``
+    replicates, drawn in blocks so memory stays bounded) for up to
+    BOOTSTRAP_MAX values; beyond, the mean's normal interval and the
+    distribution-free order-statistic interval of each quantile, which a
+    bootstrap of that size would only reproduce at great cost.  For the spin
+    gain G also P(8 % <= G <= 10 %) and P(G < 0) with Wilson intervals.
+
+    ``group`` > 1: the values come in consecutive groups of that many, and
+    only the groups are independent -- a Saltelli design, whose 2d + 2 runs
+    of a base point share coordinates.  The intervals are then the
+    cluster-robust ones of survey sampling (:func:`_clustered`), from the
+    spread between groups.  ``intervals=False`` (values that are no sample of
+    a distribution, such as a Morris design's grid) gives NaN low and high.
     Returns a tidy DataFrame: output, statistic, value, low, high.
     """
     v = np.asarray(values, float)
-    n_all, v = v.size, v[np.isfinite(v)]
+    n_all, ok = v.size, np.isfinite(v)
+    labels, v = (np.arange(n_all) // group)[ok], v[ok]
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
@@ -100,14 +115,72 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0):
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
     point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
              **{k: np.quantile(v, q) for k, q in qs.items()}}
-    ci = _bootstrap(v, qs, conf_level, num_resamples, seed) if v.size <= BOOTSTRAP_MAX \
-        else _asymptotic(v, qs, z, point)
+    if not intervals:
+        ci = {}
+    elif group > 1:
+        ci = _clustered(v, labels, qs, z, point)
+    elif v.size <= BOOTSTRAP_MAX:
+        ci = _bootstrap(v, qs, conf_level, num_resamples, seed)
+    else:
+        ci = _asymptotic(v, qs, z, point)
     rows += [(output, k, point[k], *ci.get(k, (np.nan, np.nan))) for k in point]
     if output == "G":
         for name, hit in (("P(8%<=G<=10%)", (v >= GAIN_BAND[0]) & (v <= GAIN_BAND[1])),
                           ("P(G<0)", v < 0)):
-            rows.append((output, name, hit.mean(), *_wilson(hit.sum(), v.size, z)))
+            p = hit.mean()
+            if not intervals:
+                ci_p = (np.nan, np.nan)
+            elif group > 1:
+                ci_p = _wilson(p, _effective_n(hit, labels), z)
+            else:
+                ci_p = _wilson(p, v.size, z)
+            rows.append((output, name, p, *ci_p))
     return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
+
+
+def _group_se(x, labels):
+    """Standard error of mean(x) when the groups ``labels`` are the independent units.
+
+    The linearised (ratio-estimator) variance of survey sampling, which also
+    serves groups of unequal size (runs without a value are left out):
+    with group sums S_g, sizes n_g and m = sum S / sum n, the variance is
+    G / (G - 1) sum_g (S_g - m n_g)^2 / (sum n)^2 over G groups.  For groups
+    of one it is the usual sd / sqrt(n) (up to n / (n - 1)).
+    """
+    counts = np.bincount(labels)
+    keep = counts > 0
+    sums, counts = np.bincount(labels, weights=x)[keep], counts[keep]
+    G, total = counts.size, counts.sum()
+    if G < 2:
+        return np.nan
+    resid = sums - (sums.sum() / total) * counts
+    return float(np.sqrt(G / (G - 1) * np.dot(resid, resid)) / total)
+
+
+def _clustered(v, labels, qs, z, point):
+    """Cluster-robust intervals: the mean's normal interval with the between-group
+    standard error, and Woodruff's interval of each quantile -- the quantiles at
+    q -+ z se(F(x_q)), the se of the empirical CDF at the quantile taken
+    between groups as well."""
+    se = _group_se(v, labels)
+    out = {"mean": (point["mean"] - z * se, point["mean"] + z * se)}
+    for k, q in qs.items():
+        se_f = _group_se((v <= point[k]).astype(float), labels)
+        if np.isfinite(se_f):
+            out[k] = tuple(np.quantile(v, [max(q - z * se_f, 0.0), min(q + z * se_f, 1.0)]))
+    return out
+
+
+def _effective_n(hit, labels):
+    """The sample size that independent draws would need for the precision that the
+    grouped indicators ``hit`` give of P(hit): p (1 - p) / se^2, between the number
+    of groups and of values (the number of groups where p is 0 or 1)."""
+    n, G = hit.size, np.unique(labels).size
+    p = hit.mean()
+    if p in (0.0, 1.0):
+        return G
+    se = _group_se(hit.astype(float), labels)
+    return float(np.clip(p * (1 - p) / se**2, G, n)) if se > 0 else n
 
 
 def _bootstrap(v, qs, conf_level, num_resamples, seed):
@@ -137,8 +210,8 @@ def _asymptotic(v, qs, z, point):
     return out
 
 
-def _wilson(k, n, z):
-    p = k / n
+def _wilson(p, n, z):
+    """Wilson's interval of a proportion p observed on n independent draws."""
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return centre - half, centre + half

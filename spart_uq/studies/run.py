@@ -342,10 +342,16 @@ def analyse(study, folder, ev):
                                      num_resamples=s["num_resamples"],
                                      conf_level=s["conf_level"], seed=seed)
              for o in study.outputs], ignore_index=True)
+    # the independent units: a Saltelli design's base points, each with its
+    # 2d + 2 runs that share coordinates; a Morris design's points are a grid
+    # that shares coordinates along each trajectory, and get no intervals
+    group = (analysis.sobol_rows_per_base(len(names), s["second_order"])
+             if study.method == "sobol" else 1)
     out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
                                                    conf_level=s.get("conf_level", 0.95),
-                                                   seed=seed) for o in study.outputs],
-                               ignore_index=True)
+                                                   seed=seed, group=group,
+                                                   intervals=study.method != "morris")
+                                for o in study.outputs], ignore_index=True)
     if len(study.scenarios) > 1:
         band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
                                  if o in data])
