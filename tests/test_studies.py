@@ -97,6 +97,28 @@ MORRIS = {
 }
 
 
+def test_sobol_summary_intervals_count_base_points_not_runs(ishigami_sobol):
+    # Ishigami's Y has mean a/2 = 3.5 and variance a^2/8 + b pi^4/5 + b^2 pi^8/18 + 1/2
+    from spart_uq.probability.analysis import summarize
+    res = ishigami_sobol
+    n, d = res.study.settings["N"], len(res.study.names)
+    summary = res.tables["summary"].set_index("statistic")
+    Y = pd.read_parquet(res.out_dir / "samples.parquet", columns=["Y"]).Y.to_numpy()
+    assert summary.loc["n_runs", "value"] == Y.size == n * (2 * d + 2)
+    var = 7**2 / 8 + 0.1 * np.pi**4 / 5 + 0.1**2 * np.pi**8 / 18 + 0.5
+    lo, mean, hi = summary.loc["mean", ["low", "value", "high"]]
+    assert lo < 3.5 < hi
+    assert summary.loc["sd", "value"] == pytest.approx(np.sqrt(var), rel=0.01)
+    # the intervals are wider than if the N (2d + 2) runs were independent draws
+    naive = summarize(Y, output="Y", seed=res.study.seed).set_index("statistic")
+    for k in ("mean", "q05", "q50", "q95"):
+        assert summary.loc[k, "value"] == naive.loc[k, "value"]
+        width = summary.loc[k, "high"] - summary.loc[k, "low"]
+        assert width > naive.loc[k, "high"] - naive.loc[k, "low"], k
+    text = res.report.read_text(encoding="utf-8")
+    assert f"the 8 runs of each of its {n:,} base points share coordinates" in text
+
+
 def test_ishigami_morris_mu_star_matches_the_closed_form(tmp_path):
     res = run_study(STUDIES / "ishigami_morris.toml", out=tmp_path, jobs=1, progress=False)
     ind = res.tables["indices"]
@@ -110,6 +132,13 @@ def test_ishigami_morris_mu_star_matches_the_closed_form(tmp_path):
     v = mu_star.value
     assert v["x2"] > v["x1"] > v["x3"] > 0
     assert (res.out_dir / "morris_Y.png").stat().st_size > 0
+    # the design's points are a grid, not draws: no intervals, and the report says why
+    summary = res.tables["summary"].set_index("statistic")
+    assert summary.loc["n_runs", "value"] == 200 * 4
+    assert summary[["low", "high"]].isna().all().all()
+    text = res.report.read_text(encoding="utf-8")
+    assert "points of the Morris design. Those lie on a 4-level grid" in text
+    assert "bootstrap percentiles" not in text
 
 
 # -- the paper's Table 1 ----------------------------------------------------------

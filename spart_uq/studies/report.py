@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ..probability.analysis import BOOTSTRAP_MAX  # noqa: E402
+from ..probability.analysis import BOOTSTRAP_MAX, sobol_rows_per_base  # noqa: E402
 from . import figures as fg  # noqa: E402
 from .config import TABLE1_ROWS, canonical  # noqa: E402
 from .table1 import PAPER, TOLERANCE  # noqa: E402
@@ -149,10 +149,54 @@ SUMMARY_NOTE = (
     "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %).")
 
 
+SOBOL_SUMMARY_NOTE = (
+    "Point values are taken on every run. A Saltelli design's runs are not independent draws: "
+    "the {per} runs of each of its {N:,} base points share coordinates. So `low` and `high` "
+    "bound a {conf:.0%} interval that treats the base points as the independent units "
+    "(cluster-robust, from the spread between base points): the normal interval of the mean, "
+    "Woodruff's interval of each quantile and Wilson's of each probability, at the sample size "
+    "that independent draws would need for the same precision. The scrambled Sobol' base "
+    "points are not independent draws either: the interval of a smooth statistic such as the "
+    "mean is conservative, but the probability of a narrow band can vary from one design to "
+    "the next by more than its interval says (README); a montecarlo study gives independent "
+    "draws. Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %).")
+MORRIS_SUMMARY_NOTE = (
+    "These statistics are over the points of the Morris design. Those lie on a {levels}-level "
+    "grid and share all but one coordinate with their neighbours along each trajectory, so "
+    "they describe the design, not the distribution of the outputs, and have no intervals; "
+    "a montecarlo or sobol study estimates that distribution. Depths are in m, T_ps in s; G is "
+    "a ratio (0.024 is a gain of 2.4 %).")
+
+
+def _indices_note(study):
+    s = study.settings
+    if study.method == "morris":
+        step = s["levels"] / (2 * (s["levels"] - 1))
+        return ("mu, mu_star and sigma are statistics of the elementary effects on the unit cube: "
+                "the change of the output per unit change of an input's quantile u (for a "
+                "uniform input, per its whole range), each measured over a grid step of "
+                f"{step:.4g} in u. They are in the output's unit. `conf` is the half-width of "
+                f"mu_star's {s['conf_level']:.0%} bootstrap interval ({s['num_resamples']} "
+                "resamples of the trajectories).")
+    return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} bootstrap interval "
+            f"({s['num_resamples']} resamples of the base points).")
+
+
+def _summary_note(study):
+    s = study.settings
+    if study.method == "sobol":
+        return SOBOL_SUMMARY_NOTE.format(
+            per=sobol_rows_per_base(len(study.names), s["second_order"]), N=s["N"],
+            conf=s["conf_level"])
+    if study.method == "morris":
+        return MORRIS_SUMMARY_NOTE.format(levels=s["levels"])
+    return SUMMARY_NOTE.format(s.get("conf_level", 0.95))
+
+
 def _uq_sections(result, figs):
     s, tables = result.study, result.tables
     text = ["## Summary statistics", md_table(tables["summary"]),
-            SUMMARY_NOTE.format(s.settings.get("conf_level", 0.95))]
+            _summary_note(s)]
     pooled = _pooled(s)
     if pooled:
         text.append(f"These statistics are pooled over {pooled}; the quantiles of each "
@@ -160,7 +204,7 @@ def _uq_sections(result, figs):
     if len(result.variants) > 1:
         text += ["## How the 8-10 % claim depends on the modelling choices", _variants(result)]
     if "indices" in tables:
-        text += ["## Sensitivity indices", md_table(tables["indices"])]
+        text += ["## Sensitivity indices", md_table(tables["indices"]), _indices_note(s)]
     text += ["## Run status", md_table(tables["status_counts"])]
     sample = result.sample
     of = _sample_note(result)
@@ -221,6 +265,9 @@ def _sample_note(result):
     pooled = _pooled(result.study)
     if pooled:
         parts.append(f"pooled over {pooled}")
+    if result.study.method == "morris":
+        parts.append(f"the points of the Morris design, on a {result.study.settings['levels']}"
+                     "-level grid: not a sample of the inputs' distribution")
     return f" ({'; '.join(parts)})" if parts else ""
 
 
