@@ -420,6 +420,16 @@ def test_shipped_study_files_are_valid():
         load_study(path)
 
 
+def test_mc_gain_draws_the_flagship_base_variant_s_inputs():
+    # mc_gain.toml checks the flagship's summary with independent draws: the same problem
+    mc, flag = load_study(REPO / "studies" / "mc_gain.toml"), load_study(REPO / "studies" /
+                                                                          "sobol_gain.toml")
+    assert mc.method == "montecarlo" and flag.method == "sobol"
+    assert mc.inputs == flag.inputs and mc.scenarios == flag.scenarios
+    assert (mc.model, mc.gain) == (flag.variants[0][1], flag.variants[0][2])
+    assert mc.fixed == flag.fixed and mc.outputs == flag.outputs
+
+
 # -- validation errors: StudyError naming the file and the key --------------------------
 
 MINIMAL = """
