@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from .. import model
 
@@ -51,9 +52,9 @@ class _Traj:
         return (self.p["k_rot"] * R * self.p["D"] / 2.0 - self.mu * F) / self.inertia(M)
 
 
-def _run(fun, y0, t_span, events, rtol, method):
+def _run(fun, y0, t_span, events, rtol, method, dense=False):
     sol = solve_ivp(fun, t_span, y0, method=method, rtol=rtol, atol=1e-12 * rtol / 1e-11,
-                    events=events, dense_output=False)
+                    events=events, dense_output=dense)
     return sol
 
 
@@ -61,39 +62,112 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol, method="DOP853"):
     """Integrate y = (V, x, omega, M, t) until V = V_stop, M = M_stop or t = t_max.
 
     thrust: None (coast), 'matched' (dV = 0, R from (1)) or a fixed R [N].
-    Handles the spin reaching 0 (dynamic) by an event and a restart with the
-    spin frozen at 0 while the net moment brakes it.
+    Two switches, each with an event for both ways (MODEL.md: omega never
+    goes below 0; a fixed thrust that cannot move the penetrator from rest
+    leaves it there):
+
+    - dynamic spin reaching 0 restarts with the spin frozen at 0 while the net
+      moment of (2)-(4) at omega = 0 brakes it, and is released the instant
+      that moment turns positive (a matched burn whose mass falls, k_rot large);
+    - under a fixed thrust, a speed falling to 0 restarts with the penetrator
+      held at rest while the net force of (1) at V = 0 holds it, and is
+      released the instant that force turns positive (spin-up lowering the
+      drag at rest, or the weight growing relative to it).
+
+    Under a fixed thrust the speed's extrema are events too (a peak while it
+    rises, a trough while it falls): solve_ivp sees an event only as a sign
+    change between step ends, and a step over a peak just above V_stop (or a
+    trough just below 0) would miss the crossing; stopped at the extremum, the
+    crossing is found inside the last step (:func:`_missed_crossing`).
     """
-    p, y, t = tr.p, list(y0), t0
+    y, t = list(y0), t0
     fixed = thrust is not None and thrust != "matched"
-    for _ in range(100):
-        frozen = tr.spin == "dynamic" and y[2] <= 0.0 and _net_moment(tr, y, thrust) <= 0
-        # a fixed thrust that cannot move the penetrator from rest: it stays there
-        resting = fixed and y[0] <= 0.0 and _net_force_at_rest(tr, y, thrust) <= 0
+    dynamic = tr.spin == "dynamic"
+    release_spin = release_motion = False
+    rising = None   # the speed's trend while it moves under a fixed thrust
+    for _ in range(200):
+        frozen = (dynamic and not release_spin and y[2] <= 0.0
+                  and _net_moment(tr, y, thrust) <= 0)
+        resting = (fixed and not release_motion and y[0] <= 0.0
+                   and _net_force_at_rest(tr, y, thrust) <= 0)
+        if frozen:
+            y[2] = 0.0
+        if resting:
+            y[0] = 0.0
         fun = _rhs(tr, thrust, frozen, resting)
-        events = [lambda t_, z: z[0] - V_stop, lambda t_, z: z[3] - M_stop]
-        if tr.spin == "dynamic" and not frozen:
-            events.append(lambda t_, z: z[2])
-            events[-1].direction = -1  # the spin falling through 0
-        if fixed and not resting:
-            events.append(lambda t_, z: z[0])
-            events[-1].direction = -1  # the speed falling to 0 under thrust
-        for e in events:
-            e.terminal = True
-        sol = _run(fun, y, (t, t_max), events, rtol, method)
+        if rising is None:
+            rising = fun(t, y)[0] >= 0
+        events, tags = _events(tr, thrust, V_stop, M_stop, dynamic, frozen, fixed, resting)
+        if fixed and not resting:   # the next extremum of the speed
+            events, tags = _extremum_event(fun, rising, events, tags)
+        sol = _run(fun, y, (t, t_max), events, rtol, method, dense=fixed and not resting)
         y, t = list(sol.y[:, -1]), sol.t[-1]
-        hit = [len(te) > 0 for te in sol.t_events]
-        if hit[0] or hit[1] or sol.status == 0 or t >= t_max:
-            if hit[0]:
+        hit = {tag for tag, te in zip(tags, sol.t_events) if len(te)}
+        release_spin, release_motion = "spin_restart" in hit, "motion_restart" in hit
+        if "peak" in hit or "trough" in hit:
+            rising = "trough" in hit
+            missed = _missed_crossing(sol, V_stop)
+            if missed is not None:
+                t, tag = missed
+                y, hit = list(sol.sol(t)), {tag}
+        if "motion_restart" in hit:
+            rising = True
+        if not hit or "V" in hit or "M" in hit or t >= t_max:
+            if "V" in hit:
                 y[0] = V_stop
-            if tr.spin == "dynamic":
+            if dynamic:
                 y[2] = max(y[2], 0.0)
             return y, t
-        if fixed and not resting and hit[-1]:
-            y[0] = 0.0  # at rest: restart, resting if the thrust cannot move it
-        else:
-            y[2] = 0.0  # spin stopped: restart frozen
-    raise RuntimeError("reference solver: too many spin restarts")
+        if "stall" in hit:
+            y[0] = 0.0   # at rest: held there if the thrust cannot move it
+        if "spin_stop" in hit:
+            y[2] = 0.0   # spin stopped: frozen if the net moment brakes it
+    raise RuntimeError("reference solver: too many spin or stall restarts")
+
+
+def _events(tr, thrust, V_stop, M_stop, dynamic, frozen, fixed, resting):
+    """Terminal events of one stretch of :func:`_segment` and their tags."""
+    def event(fun, tag, direction=0):
+        fun.terminal, fun.direction = True, direction
+        return fun, tag
+
+    pairs = [event(lambda t_, z: z[0] - V_stop, "V"), event(lambda t_, z: z[3] - M_stop, "M")]
+    if dynamic and not frozen:   # the spin falling through 0
+        pairs.append(event(lambda t_, z: z[2], "spin_stop", -1))
+    if dynamic and frozen and thrust is not None:  # the net moment at omega = 0
+        # turning positive (never while coasting: it is -mu F there)
+        pairs.append(event(lambda t_, z: _net_moment(tr, z, thrust), "spin_restart", 1))
+    if fixed and not resting:    # the speed falling to 0 under thrust
+        pairs.append(event(lambda t_, z: z[0], "stall", -1))
+    if fixed and resting:        # the net force at rest turning positive
+        pairs.append(event(lambda t_, z: _net_force_at_rest(tr, z, thrust), "motion_restart", 1))
+    return [e for e, _ in pairs], [tag for _, tag in pairs]
+
+
+def _missed_crossing(sol, V_stop):
+    """(t, tag) of a crossing of V = V_stop ("V") or of V = 0 downwards ("stall")
+    inside the last step of ``sol``, which ended at an extremum of the speed on
+    the far side of it; None where there is none (the earliest where both)."""
+    t_a, t_e = sol.t[-2], sol.t[-1]
+    found = []
+    for level, tag in ((V_stop, "V"), (0.0, "stall")):
+        def gap(s, level=level):
+            return sol.sol(s)[0] - level
+
+        g_a, g_e = gap(t_a), gap(t_e)
+        if g_a * g_e < 0 and (tag == "V" or g_a > 0):
+            found.append((brentq(gap, t_a, t_e, xtol=1e-14 * max(1.0, abs(t_e)), rtol=1e-15),
+                          tag))
+    return min(found) if found else None
+
+
+def _extremum_event(fun, rising, events, tags):
+    """Add the terminal event of the speed's next peak (rising) or trough (falling)."""
+    def accel(t_, z):
+        return fun(t_, z)[0]
+
+    accel.terminal, accel.direction = True, (-1 if rising else 1)
+    return events + [accel], tags + ["peak" if rising else "trough"]
 
 
 def _net_force_at_rest(tr, y, thrust):
