@@ -18,6 +18,13 @@ dynamic spin while coasting : omega itself (it falls monotonically, Eq. (2)-(3))
     step over all of [omega0, 0] (spin_down); otherwise RK4 (_spin_coast).
 matched burn : the mass M, from M0 to M0 - M_ch (a known interval).
 constant thrust : time t over the known burn time M_ch I_sp / R.
+
+Step counts are functions of each row alone (never of the other rows of a
+block), chosen from a cheap measure of how fast the integrand varies.  Where
+the motion switches regime inside an interval -- the spin stopping or
+restarting, the penetrator coming to rest or moving again -- the switch is
+made an end point (:func:`rk4_until`, :func:`switching`) rather than a kink
+inside a step.
 """
 from __future__ import annotations
 
@@ -31,12 +38,18 @@ from .integrate import (collocate, cubic_factor, gauss_collocation, log1p_ratio,
 
 # Step counts of the fixed-step integrators, chosen so that every depth and time
 # is within 1e-6 (relative) of solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
-N_COAST = 24
-N_SPIN = 12        # the spin falling during a matched burn (V fixed: a smooth integrand)
+N_COAST = 24      # doubled where alpha times the coast's depth is large, see coast_steps
+COAST_ALPHA_L = 0.3
+N_SPIN = 12        # the spin falling during a matched burn, more where alpha > 0 (see
+BURN_SPIN_ALPHA_DX = 0.025  # _burn_spin_down): the drag grows with the depth x there
 N_SPIN_COAST = 24  # the spin falling while coasting, doubled where the drag varies fast
 N_BURN = 24
 N_THRUST = 32  # steps per 4 relaxation times of the speed, see burn_thrust
 MAX_THRUST_STEPS = 4096
+THRUST_ALPHA_DX = 0.04  # the most alpha x may grow in a step of a fixed-thrust burn
+N_STALL = 64            # steps per the time a fixed thrust takes to stall, see _thrust_steps
+N_SPIN_THRUST = 16     # steps per the spin-down's length under a fixed thrust, see
+MAX_SPIN_THRUST_STEPS = 2 ** 15  # _thrust_spin_steps (the pass ends where the spin stops)
 # Gauss collocation of the dynamic spin-down (spin_down), in tiers of
 # (nodes, fixed-point sweeps, least Bernstein-ellipse parameter rho of the
 # drag's poles, largest contraction factor theta of a sweep): a row takes the
@@ -233,13 +246,14 @@ def coast_closed(law, P, M, omega, v_hi, v_lo):
     return G(v_hi) - G(v_lo), ok
 
 
-def coast_rk(law, P, M, st, v_lo, omega_fn):
+def coast_rk(law, P, M, st, v_lo, omega_fn, n=N_COAST):
     """Coast from st.V down to v_lo by RK4 in psi = asinh(V/k); any alpha, any spin rule.
 
     With k^2 = (F0 - M g sin(theta))/B, Poncelet's dx/dpsi = (M/B) tanh(psi) and
     dt/dpsi = M/(B k cosh(psi)) are smooth and bounded, so only the smooth ratio
     of Poncelet's drag to the full law varies.  omega_fn(V, t) gives the spin
-    [rad/s].  Returns (state at v_lo, ok) where ok is False if the net
+    [rad/s]; n is the number of steps (:func:`coast_steps` gives each row's).
+    Returns (state at v_lo, ok) where ok is False if the net
     decelerating force F - M g sin(theta) was ever <= 0.
     """
     Mg = M * P.gs
@@ -254,9 +268,35 @@ def coast_rk(law, P, M, st, v_lo, omega_fn):
         dt = -M * np.sqrt(k * k + V * V) / net  # dV < 0 while coasting
         return dt, V * dt
 
-    t, x = rk4(rhs, np.arcsinh(st.V / k), np.arcsinh(v_lo / k), (st.t, st.x), N_COAST)
+    t, x = rk4(rhs, np.arcsinh(st.V / k), np.arcsinh(v_lo / k), (st.t, st.x), n)
     omega = omega_fn(v_lo, t) if law.spin != "none" else np.zeros_like(t)
     return State(np.array(v_lo, dtype=float), t, x, omega * np.ones_like(t)), worst[0] > 0
+
+
+def coast_steps(P, M, V_hi, v_lo):
+    """RK4 steps of a coast in psi (:func:`coast_rk`): a function of the row alone.
+
+    N_COAST, doubled (up to 16x) as alpha L exceeds 0.3, 0.9, 2.7, 8.1, where
+    L = M/(2B) ln((k^2 + V_hi^2)/(k^2 + v_lo^2)) is Poncelet's depth of the
+    coast: the attenuation factor (2 - exp(-alpha x)) then changes much within
+    it (24 steps left 2e-6 at alpha L = 2, alpha = 0.02-0.03 /m from 440-500 m/s).
+    """
+    k2 = np.maximum(np.abs(P.F0 - M * P.gs), 1e-300) / P.B
+    L = M / (2.0 * P.B) * np.log((k2 + V_hi * V_hi) / (k2 + v_lo * v_lo))
+    ratio = np.nan_to_num(P.alpha * L / COAST_ALPHA_L)
+    doublings = np.ceil(np.log(np.maximum(ratio, 1.0)) / np.log(3.0))
+    return N_COAST * 2 ** np.clip(doublings, 0, 4).astype(int)
+
+
+def _coast_rk_rows(law, P, M, st, v_lo, omega_rule):
+    """:func:`coast_rk` with each row's :func:`coast_steps`; omega_rule(P, M, st)
+    builds omega_fn for a block of rows."""
+    out, ok = st.copy(), np.ones(M.shape, bool)
+    for idx, n in step_groups(coast_steps(P, M, st.V, v_lo)):
+        Pn, Mn, sn = P.take(idx), M[idx], st.take(idx)
+        s1, ok[idx] = coast_rk(law, Pn, Mn, sn, v_lo[idx], omega_rule(Pn, Mn, sn), n)
+        out.put(idx, s1)
+    return out, ok
 
 
 def _spin_coast(law, P, M, st, v_lo):
@@ -295,16 +335,21 @@ def _spin_coast(law, P, M, st, v_lo):
     # speed from a diverged path) -- are redone in psi.
     short = ~(V >= v_lo) | ~(lowest >= v_lo)
     if np.any(short):
-        Ps, Ms, Is, s0 = P.take(short), M[short], I[short], st.take(short)
-
-        def omega_fn(Vq, tq):  # the coasting invariant, (1)-(3)
-            w = s0.omega + Ps.mu * Ms * ((Vq - s0.V) - Ps.gs * (tq - s0.t)) / Is
-            return np.maximum(w, 0.0)
-
-        s1, ok1 = coast_rk(law, Ps, Ms, s0, v_lo[short], omega_fn)
+        s1, ok1 = _coast_rk_rows(law, P.take(short), M[short], st.take(short), v_lo[short],
+                                 _coast_invariant)
         out.put(short, s1)
         ok[short] = ok1
     return out, ok
+
+
+def _coast_invariant(P, M, s0):
+    """omega_fn(V, t) of a coast from s0 by the coasting invariant of (1)-(3) (MODEL.md)."""
+    I = inertia(P, M)
+
+    def omega_fn(Vq, tq):
+        w = s0.omega + P.mu * M * ((Vq - s0.V) - P.gs * (tq - s0.t)) / I
+        return np.maximum(w, 0.0)
+    return omega_fn
 
 
 def spin_down_tier(P, M, V_stop, V0=None, omega0=None):
@@ -483,8 +528,8 @@ def coast(law, P, M, st, v_lo):
     rk = todo & ~closed
     if np.any(rk):
         idx = where_rows(rk)
-        Ps, Ms, s0 = P.take(idx), M[idx], st.take(idx)
-        s1, ok1 = coast_rk(law, Ps, Ms, s0, v_lo[idx], _frozen_omega(law, Ps, Ms))
+        s1, ok1 = _coast_rk_rows(law, P.take(idx), M[idx], st.take(idx), v_lo[idx],
+                                 lambda P, M, st: _frozen_omega(law, P, M))
         out.x[idx], out.t[idx] = s1.x, s1.t
         ok[idx] &= ok1
     if law.spin == "constant":
@@ -507,6 +552,176 @@ def _frozen_omega(law, P, M):
     if law.spin == "dynamic":
         return lambda V, t: np.zeros_like(V)
     return lambda V, t: None
+
+
+# --------------------------------------------------------------------------
+# Switches (spin stop and restart, stall and restart) located as end points
+# --------------------------------------------------------------------------
+
+ROOT_ITERATIONS = 12  # Illinois steps placing a switch inside its RK4 step
+MAX_SWITCHES = 8      # passes a row may take through the regimes of a phase
+
+
+def rk4_until(rhs, s0, s1, y0, n, switches, observe=None):
+    """RK4 in s from s0 to s1 (n equal steps), ended where a switch g(s, y) turns positive.
+
+    The step in which some g of ``switches`` turns positive is redone as one
+    RK4 step over the fraction of it where that g reaches 0 (found by the
+    Illinois variant of regula falsi, ROOT_ITERATIONS steps; the earliest
+    where several do), so the switch is an end point, not a kink inside a
+    step.  Every g must be <= 0 at s0.  ``observe(y, fired)``, if given, sees
+    the state at every step end.  Returns (s, y, which): which is -1 where no
+    switch fired (s = s1, y there), else the index of the one that did (s and
+    y at the switch).
+    """
+    h = (s1 - s0) / n
+    y, last, s_last = tuple(y0), [np.array(v, dtype=float) for v in y0], np.array(s0, dtype=float)
+    fired = np.zeros(np.shape(s0), bool)
+    for i in range(n):
+        s = s0 + i * h
+        y_new = rk4(rhs, s, s + h, y, 1)
+        now = np.zeros(fired.shape, bool)
+        for g in switches:
+            now |= g(s + h, y_new) > 0
+        now &= ~fired
+        if now.any():   # keep the state at the start of the step that fired
+            idx = np.flatnonzero(now)
+            for a, b in zip(last, y):
+                a[idx] = b[idx]
+            s_last[idx] = s[idx]
+            fired |= now
+        if observe is not None:
+            observe(y_new, fired)
+        y = y_new
+        if fired.all():
+            break
+    last = tuple(last)
+    which = np.full(fired.shape, -1)
+    if not fired.any():
+        return s1, y, which
+    # every row takes the root search (rhs and switches are the block's), the
+    # rows that fired keep its result
+    theta = np.full(fired.shape, np.inf)
+    for j, g in enumerate(switches):
+        th = _switch_fraction(rhs, g, s_last, last, h)
+        which[fired & (th < theta)] = j
+        theta = np.minimum(theta, th)
+    theta = np.where(fired, theta, 1.0)
+    y_s = rk4(rhs, s_last, s_last + theta * h, last, 1)
+    return (np.where(fired, s_last + theta * h, s1),
+            tuple(np.where(fired, a, b) for a, b in zip(y_s, y)), which)
+
+
+def _switch_fraction(rhs, g, s, y, h):
+    """Fraction theta in [0, 1] of an RK4 step of length h from (s, y) where g = 0.
+
+    inf where g stays <= 0 over the step.  The Illinois variant of regula falsi
+    on g(theta) = g after one RK4 step of length theta h: bracketed, and
+    superlinear where g is smooth.
+    """
+    def value(th):
+        return g(s + th * h, rk4(rhs, s, s + th * h, y, 1))
+
+    lo, hi = np.zeros_like(s), np.ones_like(s)
+    g_lo, g_hi = np.minimum(g(s, y), 0.0), value(hi)
+    crosses = g_hi > 0
+    side = np.zeros(s.shape, np.int8)
+    th = hi.copy()
+    for _ in range(ROOT_ITERATIONS):
+        span = g_hi - g_lo
+        th = np.where(span > 0, (lo * g_hi - hi * g_lo) / np.where(span > 0, span, 1.0), hi)
+        g_th = value(th)
+        left = g_th <= 0
+        g_hi = np.where(left & (side < 0), 0.5 * g_hi, g_hi)   # Illinois: the kept end halved
+        g_lo = np.where(~left & (side > 0), 0.5 * g_lo, g_lo)
+        lo, g_lo = np.where(left, th, lo), np.where(left, g_th, g_lo)
+        hi, g_hi = np.where(left, hi, th), np.where(left, g_hi, g_th)
+        side = np.where(left, -1, 1).astype(np.int8)
+    return np.where(crosses, th, np.inf)
+
+
+def switching(P, s, y, s_end, n, spec):
+    """Rows through the regimes of ``spec`` up to s_end, each switch an end point.
+
+    ``spec.vars``: indices into y of the switch variables (the spin, the
+    speed), each free or held at 0; ``spec.rates(P, s, y, held)``: dy/ds in
+    the regime ``held`` (a bool per variable); ``spec.release(P, s, y, j)``:
+    what releases variable j held at 0 once positive (the net moment at
+    omega = 0, the net force at V = 0); ``spec.still(held)``: True where y
+    does not change in that regime and every switch test is linear in s
+    (then located exactly, without steps).  As the reference's events: a free
+    variable that reaches 0 is held there where release <= 0; a held one is
+    released the instant release turns positive (:func:`rk4_until`; a pass
+    takes n steps (a power of 2, per row) over the whole of [s, s_end], fewer,
+    by powers of 2, over what is left of it after a switch).  Returns (s, y,
+    done); done is False where a row took more than MAX_SWITCHES passes (the
+    caller's fallback).  Each row's path depends on that row alone.
+    """
+    s, y = np.array(s, dtype=float), [np.array(v, dtype=float) for v in y]
+    held = np.array([(y[v] <= 0) & (spec.release(P, s, tuple(y), j) <= 0)
+                     for j, v in enumerate(spec.vars)])
+    active, done = np.ones(s.shape, bool), np.zeros(s.shape, bool)
+    weights = (1 << np.arange(len(spec.vars)))[:, None]
+    span = s_end - s
+    for _ in range(MAX_SWITCHES):
+        if not active.any():
+            break
+        left = np.where(span != 0, (s_end - s) / np.where(span != 0, span, 1.0), 1.0)
+        steps = np.minimum(2 ** np.ceil(np.log2(np.clip(n * left, 1.0, None))), n).astype(int)
+        code = (held * weights).sum(axis=0) + (1 << len(spec.vars)) * steps
+        for c in np.unique(code[active]):
+            sub = np.flatnonzero(active & (code == c))
+            regime = tuple(bool(c >> j & 1) for j in range(len(spec.vars)))
+            which = _switching_pass(P.take(sub), s, y, sub, s_end[sub],
+                                    int(c >> len(spec.vars)), spec, regime)
+            done[sub[which < 0]] = True
+            active[sub[which < 0]] = False
+            for j, v in enumerate(spec.vars):
+                rows = sub[which == j]
+                if regime[j]:
+                    held[j, rows] = False          # released
+                elif rows.size:                    # reached 0: held if nothing releases it
+                    y[v][rows] = 0.0
+                    held[j, rows] = spec.release(P.take(rows), s[rows],
+                                                 tuple(u[rows] for u in y), j) <= 0
+    return s, tuple(y), done
+
+
+def _switching_pass(Ps, s, y, sub, s_end, n, spec, regime):
+    """One pass of :func:`switching` on rows ``sub`` in ``regime``: s, y updated in place."""
+    def rhs(s_, y_):
+        return spec.rates(Ps, s_, y_, regime)
+
+    def stop(v):        # a free variable reaching 0
+        return lambda s_, y_: -y_[v]
+
+    def release(j):     # a held variable released
+        return lambda s_, y_: spec.release(Ps, s_, y_, j)
+
+    switches = [release(j) if regime[j] else stop(v) for j, v in enumerate(spec.vars)]
+    y0 = tuple(v[sub] for v in y)
+    if spec.still(regime):
+        s[sub], which = _still_pass(switches, s[sub], s_end, y0)
+        return which
+    s1, y1, which = rk4_until(rhs, s[sub], s_end, y0, n, switches)
+    s[sub] = s1
+    for v, v1 in zip(y, y1):
+        v[sub] = v1
+    return which
+
+
+def _still_pass(switches, s0, s1, y):
+    """A regime in which nothing moves (y constant) and every switch is linear in s.
+
+    Returns (s at the first switch or s1, which), see :func:`rk4_until`.
+    """
+    which, frac = np.full(s0.shape, -1), np.full(s0.shape, np.inf)
+    for j, g in enumerate(switches):
+        g0, g1 = np.minimum(g(s0, y), 0.0), g(s1, y)
+        th = np.where(g1 > 0, g0 / np.where(g1 > 0, g0 - g1, 1.0), np.inf)
+        which[th < frac] = j
+        frac = np.minimum(frac, th)
+    return np.where(which >= 0, s0 + np.where(which >= 0, frac, 0.0) * (s1 - s0), s1), which
 
 
 # --------------------------------------------------------------------------
@@ -562,16 +777,30 @@ def burn_rk(law, P, st, M_start, M_stop):
     doublings = np.clip(np.ceil(np.log2(np.maximum(P.alpha * length, 1.0))), 0, 5)
     steps = N_BURN * 2 ** np.nan_to_num(doublings).astype(int)
     out, ok = st.copy(), np.ones(M_start.shape, bool)
+    redo = np.zeros(M_start.shape, bool)
     for idx, n in step_groups(steps):
-        s1, ok1 = _burn_rk(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx], n)
+        s1, ok1, redo[idx] = _burn_rk(law, P.take(idx), st.take(idx), M_start[idx],
+                                      M_stop[idx], n)
         out.put(idx, s1)
         ok[idx] = ok1
+    # Dynamic spin that stops, or restarts (the motor's moment may come to
+    # beat friction), inside the burn: a kink inside a step; those rows are
+    # redone with both as end points (ok, the sign of the thrust, stays the
+    # first pass's).
+    if np.any(redo):
+        idx = np.flatnonzero(redo)
+        s1, done = _burn_switching(law, P.take(idx), st.take(idx), M_start[idx], M_stop[idx],
+                                   steps[idx])
+        out.put(idx[done], s1.take(done))
     return out, ok
 
 
 def _burn_rk(law, P, st, M_start, M_stop, n):
+    """RK4 in M over a matched burn: (state, ok, kinked), kinked where dynamic
+    spin was held at 0 at some stage and not at another (a kink inside a step)."""
     V = P.V_opt
     worst = [np.full(M_start.shape, np.inf)]
+    held, free = np.zeros(M_start.shape, bool), np.zeros(M_start.shape, bool)
 
     def rhs(M, y):
         t, x, w = y
@@ -581,17 +810,113 @@ def _burn_rk(law, P, st, M_start, M_stop, n):
         worst[0] = np.minimum(worst[0], net)
         R = net / (1.0 - P.k_rot)
         dt = -P.I_sp / R
-        return dt, V * dt, _spin_rate_rhs(law, P, I, F, R, w) * dt
+        dw = _spin_rate_rhs(law, P, I, F, R, w)
+        if law.spin == "dynamic":
+            hold = (w <= 0) & (model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D) < 0)
+            np.logical_or(held, hold, out=held)
+            np.logical_or(free, ~hold, out=free)
+        return dt, V * dt, dw * dt
 
     t, x, w = rk4(rhs, M_start, M_stop, (st.t, st.x, st.omega), n)
-    return State(V * np.ones_like(t), t, x, np.maximum(w, 0.0)), worst[0] > 0
+    return State(V * np.ones_like(t), t, x, np.maximum(w, 0.0)), worst[0] > 0, held & free
 
 
-def _burn_spin_down(law, P, st, M_start):
+def _matched_rates(law, P, M, y, frozen):
+    """((dt, dx, d omega)/dM, F) of a matched burn at V_opt, Eqs. (1)-(4), dynamic spin.
+
+    y = (t, x, omega); ``frozen``: the spin held at 0, its rate too; else the
+    spin rate is free (no hold at 0: the stop is an end point, :func:`rk4_until`).
+    """
+    t, x, w = y
+    V = P.V_opt
+    F = drag(law, P, V, 0.0 * w if frozen else np.maximum(w, 0.0), x)
+    R = (F - M * P.gs) / (1.0 - P.k_rot)
+    dt = -P.I_sp / R
+    dw = (0.0 * dt if frozen
+          else model.spin_acceleration(inertia(P, M), F, R, P.mu, P.k_rot, P.D) * dt)
+    return (dt, V * dt, dw), F
+
+
+def _motor_arm(P):
+    """kappa = k_rot D / (2 (1 - k_rot)) [m]: the motor's moment is kappa (F - M g s) in a
+    matched burn, Eqs. (1), (4)."""
+    return P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
+
+
+def _frozen_moment(law, P, M, x):
+    """Net moment of (2)-(4) at omega = 0 in a matched burn [N m]:
+    (kappa - mu) F - kappa M g s (:func:`_motor_arm`)."""
+    kappa = _motor_arm(P)
+    F = drag(law, P, P.V_opt, 0.0 * M, x)
+    return (kappa - P.mu) * F - kappa * M * P.gs
+
+
+class _MatchedSwitches:
+    """Spec for :func:`switching` of a matched burn with dynamic spin: s = M, y = (t, x, omega).
+
+    The spin stops (reaches 0) and is frozen while the net moment at omega = 0
+    brakes it; it restarts the instant that moment turns positive (the mass
+    falls, or the soil strengthens, with kappa > mu: :func:`_frozen_moment`).
+    """
+
+    vars = (2,)
+
+    def __init__(self, law):
+        self.law = law
+
+    def still(self, held):   # the state moves with M in every regime
+        return False
+
+    def rates(self, P, M, y, held):
+        return _matched_rates(self.law, P, M, y, held[0])[0]
+
+    def release(self, P, M, y, j):
+        return _frozen_moment(self.law, P, M, y[1])
+
+
+def _burn_switching(law, P, st, M_start, M_stop, n):
+    """Matched burn whose dynamic spin may stop and restart, each an end point: (state, done)."""
+    _, (t, x, w), done = switching(P, M_start, (st.t, st.x, st.omega), M_stop, n,
+                                   _MatchedSwitches(law))
+    return State(P.V_opt * np.ones_like(t), t, x, np.maximum(w, 0.0)), done
+
+
+def _burn_spin_down(law, P, st, M_start, M_stop):
     """Dynamic spin that falls monotonically during the burn: RK4 in omega to omega = 0.
 
-    Returns (state, M) at the instant the spin stops (M may be past burn-out).
+    A row takes N_SPIN steps, doubled (up to 64x) while alpha times the depth
+    covered per step exceeds BURN_SPIN_ALPHA_DX (:func:`_burn_spin_steps`):
+    the attenuation factor then changes much within a step (12 steps left
+    7e-6 where alpha x grew by 4.5 over the spin-down).  Returns (state, M)
+    at the instant the spin stops (M may be past burn-out).
     """
+    steps = _burn_spin_steps(law, P, st, M_start, M_stop)
+    M, out = np.empty_like(M_start), st.copy()
+    for idx, n in step_groups(steps):
+        s1, M[idx] = _burn_spin_down_rk(law, P.take(idx), st.take(idx), M_start[idx], n)
+        out.put(idx, s1)
+    return out, M
+
+
+def _burn_spin_steps(law, P, st, M_start, M_stop):
+    """Steps of :func:`_burn_spin_down`, a function of the row alone.
+
+    The depth of the spin-down is at most V_opt I omega / |moment| at the start
+    (the braking moment only grows as the soil strengthens), and at most the
+    burn's length at the starting drag (a spin outlasting the burn is not used).
+    """
+    V = P.V_opt
+    F = drag(law, P, V, st.omega, st.x)
+    net = F - M_start * P.gs
+    moment = -model.spin_acceleration(1.0, F, net / (1.0 - P.k_rot), P.mu, P.k_rot, P.D)
+    span = V * inertia(P, M_start) * st.omega / np.maximum(moment, 1e-300)
+    length = (1.0 - P.k_rot) * P.I_sp * V * (M_start - M_stop) / np.maximum(net, 1e-300)
+    per_step = P.alpha * np.minimum(span, length) / (N_SPIN * BURN_SPIN_ALPHA_DX)
+    doublings = np.clip(np.ceil(np.log2(np.maximum(np.nan_to_num(per_step), 1.0))), 0, 6)
+    return N_SPIN * 2 ** doublings.astype(int)
+
+
+def _burn_spin_down_rk(law, P, st, M_start, n):
     V = P.V_opt
 
     def rhs(w, y):
@@ -602,7 +927,7 @@ def _burn_spin_down(law, P, st, M_start):
         dt = 1.0 / model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D)
         return -R / P.I_sp * dt, dt, V * dt
 
-    M, t, x = rk4(rhs, st.omega, np.zeros_like(st.omega), (M_start, st.t, st.x), N_SPIN)
+    M, t, x = rk4(rhs, st.omega, np.zeros_like(st.omega), (M_start, st.t, st.x), n)
     return State(V * np.ones_like(t), t, x, np.zeros_like(t)), M
 
 
@@ -620,7 +945,8 @@ def burn_matched(law, P, st, M_start, M_stop):
         falling = (st.omega > 0) & _spin_cannot_rise_in_burn(P)
         if np.any(falling):
             idx = np.flatnonzero(falling)
-            s1, M1 = _burn_spin_down(law, P.take(idx), st.take(idx), M_start[idx])
+            s1, M1 = _burn_spin_down(law, P.take(idx), st.take(idx), M_start[idx],
+                                     M_stop[idx])
             stops = M1 > M_stop[idx]       # the spin stops before burn-out
             idx, s1, M1 = idx[stops], s1.take(stops), M1[stops]
             st, M_start = st.copy(), M_start.copy()
@@ -664,35 +990,82 @@ def _spin_cannot_rise_in_burn(P):
 def burn_thrust(law, P, st, M_start, T_burn):
     """Constant-thrust engine: R fixed, speed free, for T_burn = M_ch I_sp/R, RK4 in t.
 
-    M(t) = M_start - R t/I_sp; dV/dt from (1), held at 0 once the penetrator is at
-    rest and the thrust cannot move it; d omega/dt from (2)-(4).  The speed
+    M(t) = M_start - R t/I_sp; dV/dt from (1), held at 0 while the penetrator is
+    at rest and the thrust cannot move it; d omega/dt from (2)-(4), held at 0
+    while the spin has stopped and the net moment brakes it.  The speed
     relaxes towards its terminal value on the time scale tau = M/(2 B V), so a
-    row takes N_THRUST steps per 4 tau of burn (:func:`_thrust_steps`, a
-    function of the row alone, so results do not depend on the chunking).
-    Dynamic spin that stops within the burn is first taken to its stop in
-    omega as variable (:func:`_thrust_spin_down`), so that the instant it stops
-    is an end point rather than a kink inside a time step.
-    Returns the state at burn-out.
+    row takes N_THRUST steps per 4 tau of burn, more in strengthening soil and
+    where it stalls (:func:`_thrust_steps`, a function of the row alone, so
+    results do not depend on the chunking).  Dynamic spin that the motor cannot
+    hold is first taken to its stop (:func:`_thrust_spin_down`); the stalls,
+    restarts and spin stops and restarts are end points, not kinks inside a
+    time step (:func:`_thrust_switching`).  Returns the state at burn-out.
     """
     if law.spin == "dynamic":
         st, M_start, T_burn, _ = _thrust_spin_down(law, P, st, M_start, T_burn)
-    steps = _thrust_steps(P, st, M_start, T_burn)
-    out = st.copy()
-    for idx, n in step_groups(steps):
-        out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
-                                     T_burn[idx], n))
-    # A row that came to rest under the thrust (it cannot move it and stays)
-    # has a kink inside a step there: its depth is redone up to the stop.
-    stalled = out.V <= 0
-    if np.any(stalled):
-        idx = np.flatnonzero(stalled)
-        for k, n in step_groups(steps[idx]):
-            sub = idx[k]
-            stop, _, good = _thrust_until(law, P.take(sub), st.take(sub), M_start[sub],
-                                          T_burn[sub], min(4 * n, MAX_THRUST_STEPS), 0.0,
-                                          rising=False)
-            out.x[sub[good]] = stop.x[good]
+    steps = _thrust_steps(law, P, st, M_start, T_burn)
+    out, done = _thrust_switching(law, P, st, M_start, T_burn, steps)
+    if not done.all():  # more switches than MAX_SWITCHES: the holds inside steps
+        for idx, n in step_groups(np.where(done, 0, steps)):
+            if n:
+                out.put(idx, _burn_thrust_rk(law, P.take(idx), st.take(idx), M_start[idx],
+                                             T_burn[idx], n))
     return out
+
+
+class _ThrustSwitches:
+    """Spec for :func:`switching` of a fixed-thrust burn: s = t, y = (V, x, omega).
+
+    The speed reaching 0 is held there while the net force of (1) at V = 0,
+    (1 - k_rot) R + M g s - F(0, omega, x), is <= 0, and released the instant
+    it turns positive (spin-up lowering the drag at rest); dynamic spin
+    likewise with the net moment of (2)-(4) at omega = 0.  P carries M_ref,
+    the mass at time t_ref.
+    """
+
+    def __init__(self, law):
+        self.law = law
+        self.vars = (0, 2) if law.spin == "dynamic" else (0,)
+
+    def _mass(self, P, t):
+        return P.M_ref - P.R * (t - P.t_ref) / P.I_sp
+
+    def still(self, held):
+        """At rest with the spin held (or not dynamic): y is constant, and the
+        release tests are linear in t (through M) or constant."""
+        return held[0] and (len(held) == 1 or held[1])
+
+    def rates(self, P, t, y, held):
+        law, M = self.law, self._mass(P, t)
+        at_rest, spin_held = held[0], len(held) > 1 and held[1]
+        V = 0.0 * y[0] if at_rest else y[0]
+        w = 0.0 * y[2] if spin_held else np.maximum(y[2], 0.0)
+        F = drag(law, P, V, spin_of(law, P, V, M, w), y[1])
+        acc = (0.0 * F if at_rest
+               else model.translational_acceleration(M, P.R, F, P.k_rot, P.gs))
+        dw = (0.0 * F if spin_held or law.spin != "dynamic"
+              else model.spin_acceleration(inertia(P, M), F, P.R, P.mu, P.k_rot, P.D))
+        return acc, V, dw
+
+    def release(self, P, t, y, j):
+        law, M = self.law, self._mass(P, t)
+        if j == 0:   # the net force at rest
+            zero = 0.0 * y[0]
+            F = drag(law, P, zero, spin_of(law, P, zero, M, np.maximum(y[2], 0.0)), y[1])
+            return (1.0 - P.k_rot) * P.R + M * P.gs - F
+        F = drag(law, P, np.maximum(y[0], 0.0), 0.0 * y[2], y[1])
+        return model.spin_moment(P.R, P.k_rot, P.D) - P.mu * F
+
+
+def _thrust_switching(law, P, st, M_start, T_burn, n):
+    """Fixed-thrust burn with its stalls, restarts and spin stops and restarts as end
+    points (:class:`_ThrustSwitches`): (state at burn-out, done)."""
+    Pt = Rows(P, M_ref=M_start, t_ref=st.t)
+    t_end = st.t + T_burn
+    _, (V, x, w), done = switching(Pt, st.t, (st.V, st.x, st.omega), t_end, n,
+                                   _ThrustSwitches(law))
+    M_end = M_start - P.R * T_burn / P.I_sp
+    return State(V, t_end, x, _spin_after(law, P, V, M_end, w)), done
 
 
 def _thrust_until(law, P, st, M_start, T_burn, n, V_target, rising):
@@ -745,78 +1118,149 @@ def _thrust_until(law, P, st, M_start, T_burn, n, V_target, rising):
     return State(V_end.copy(), t, x, w), M, ok
 
 
-def _thrust_steps(P, st, M_start, T_burn):
+def _thrust_steps(law, P, st, M_start, T_burn):
     """RK4 steps of a fixed-thrust burn: N_THRUST per 4 relaxation times.
 
-    tau = M/(2 B V) at the faster of the start speed and V_opt, or at the
+    tau = M/(2 B A V) at the faster of the start speed and V_opt, or at the
     Poncelet terminal speed under the thrust, sqrt(((1 - k_rot) R + M g s - F0)/B),
-    where that is faster (up to twice); rounded up to a power of two, at most
+    where that is faster (up to twice); A = 2 - exp(-alpha x) is the attenuation
+    factor at the deepest the burn can reach, x + V T_burn (a stall in
+    strengthening soil is that much faster: 256 steps left 1e-6 on one at
+    A = 1.5).  In strengthening soil also at least alpha V T_burn /
+    THRUST_ALPHA_DX, so that alpha x grows by at most THRUST_ALPHA_DX a step
+    (32 steps left 1.5e-6 on a burn that stalls at alpha = 0.028 /m).  Where
+    the thrust cannot hold the penetrator at rest from the start (net force (1)
+    at V = 0 negative) it stalls within about T_stop = M V / (F - (1 - k_rot) R
+    - M g s): at least N_STALL steps per T_stop (the steps after the stall cost
+    nothing, :func:`_still_pass`).  Rounded up to a power of two, at most
     MAX_THRUST_STEPS (a function of the row alone).
     """
     push = (1.0 - P.k_rot) * P.R + M_start * P.gs - P.F0
     V_term = np.sqrt(np.maximum(push, 0.0) / P.B)
     V = np.maximum(np.maximum(st.V, P.V_opt), 1.0)
     V = np.maximum(V, np.minimum(V_term, 2.0 * V))  # at most doubled (bounds the cost)
-    tau = M_start / (2.0 * P.B * V)
+    A = model.attenuation(st.x + V * T_burn, P.alpha)
+    tau = M_start / (2.0 * P.B * A * V)
     want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
+    want = np.maximum(want, P.alpha * V * T_burn / THRUST_ALPHA_DX)
+    want = np.maximum(want, N_STALL * T_burn / _stall_time(law, P, st, M_start))
     return np.minimum(2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int), MAX_THRUST_STEPS)
 
 
+def _stall_time(law, P, st, M_start):
+    """T_stop [s] of :func:`_thrust_steps`: M V / (F - push) where the net force at
+    rest, push - F(0), is negative (push = (1 - k_rot) R + M g s), else inf."""
+    push = (1.0 - P.k_rot) * P.R + M_start * P.gs
+    zero = np.zeros_like(st.V)
+    w = np.maximum(st.omega, 0.0)
+    at_rest = drag(law, P, zero, spin_of(law, P, zero, M_start, w), st.x)
+    V = np.maximum(st.V, 0.0)
+    brake = drag(law, P, V, spin_of(law, P, V, M_start, w), st.x) - push
+    T = M_start * V / np.maximum(brake, 1e-300)
+    return np.where((push < at_rest) & (brake > 0) & (V > 0), T, np.inf)
+
+
 def _thrust_spin_down(law, P, st, M_start, T_burn):
-    """Dynamic spin under a fixed thrust R: RK4 in omega from st.omega down to 0.
+    """Dynamic spin under a fixed thrust R, taken to its stop where that comes first.
 
-    dt/domega = 1/omega', omega' = (k_rot R D/2 - mu F)/I from (2)-(4), with
-    M(t) = M_start - R (t - t0)/I_sp, dV/dt from (1) and dx/dt = V.  Used for
-    rows whose braking moment beats the motor's for any speed (mu F_min >
-    k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F), where the spin stops
-    before burn-out and the speed stays positive; for them the returned state
-    is the one where the spin stops (omega = 0), with the mass there and the
-    burn time left.  Other rows are returned unchanged.  Also returned: the
-    highest speed of any RK4 stage on the way (the start speed for unchanged rows).
+    Used for rows whose braking moment beats the motor's for any speed (mu F_min >
+    k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F), omega' = (k_rot R D/2 -
+    mu F)/I < 0 from (2)-(4): RK4 in t (:func:`_thrust_spin_steps`) up to the
+    step in which omega reaches 0, that step cut where it does (:func:`rk4_until`),
+    so the stop is an end point.  (RK4 in omega all the way took its longest
+    steps in time where the speed changes fastest, at the start: 48 steps left
+    2e-5 after a slow entry.)  For
+    rows whose spin stops before burn-out with the speed positive, the returned
+    state is the one where the spin stops (omega = 0), with the mass there and the
+    burn time left; other rows are returned unchanged.  Also returned: the highest
+    speed at a step end on the way (the start speed for unchanged rows).
     """
-    p, c = rational_coefficients(law, P, M_start, st.omega)
-    F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / p)
-    brakes = (P.mu * F_min > P.k_rot * P.R * P.D / 2.0) & (st.omega > 0) & (st.V > 0)
-    if not np.any(brakes):
-        return st, M_start, T_burn, st.V
-    idx = np.flatnonzero(brakes)
-    Pb, s0, M0 = P.take(idx), st.take(idx), M_start[idx]
-    R = Pb.R
-    low, high = [s0.V], [s0.V]
-
-    def rhs(w, y):
-        V, t, x = y
-        low[0], high[0] = np.minimum(low[0], V), np.maximum(high[0], V)
-        M = M0 - R * (t - s0.t) / Pb.I_sp
-        F = drag(law, Pb, V, w, x)
-        dt = inertia(Pb, M) / (model.spin_moment(R, Pb.k_rot, Pb.D) - Pb.mu * F)
-        return model.translational_acceleration(M, R, F, Pb.k_rot, Pb.gs) * dt, dt, V * dt
-
-    V, t, x = rk4(rhs, s0.omega, np.zeros_like(s0.omega), (s0.V, s0.t, s0.x), 2 * N_SPIN_COAST)
-    used = (t - s0.t < T_burn[idx]) & (low[0] > 0) & (V > 0)
-    idx, V, t, x = idx[used], V[used], t[used], x[used]
+    brakes = _spin_brakes_under_thrust(law, P, M_start, st.omega) & (st.omega > 0) & (st.V > 0)
     peak = np.array(st.V, dtype=float)
-    peak[idx] = high[0][used]
+    if not np.any(brakes):
+        return st, M_start, T_burn, peak
     st, M_start, T_burn = st.copy(), M_start.copy(), T_burn.copy()
-    M_start[idx] = M_start[idx] - P.R[idx] * (t - st.t[idx]) / P.I_sp[idx]
-    T_burn[idx] = T_burn[idx] - (t - st.t[idx])
-    st.put(idx, State(V, t, x, np.zeros_like(V)))
+    idx = np.flatnonzero(brakes)
+    steps = _thrust_spin_steps(law, P.take(idx), st.take(idx), M_start[idx], T_burn[idx])
+    for k, n in step_groups(steps):
+        sub = idx[k]
+        s1, high, used = _thrust_spin_down_rk(law, P.take(sub), st.take(sub), M_start[sub],
+                                              T_burn[sub], n)
+        sub, s1 = sub[used], s1.take(used)
+        peak[sub] = high[used]
+        M_start[sub] = M_start[sub] - P.R[sub] * (s1.t - st.t[sub]) / P.I_sp[sub]
+        T_burn[sub] = T_burn[sub] - (s1.t - st.t[sub])
+        st.put(sub, s1)
     return st, M_start, T_burn, peak
 
 
-def _thrust_rates(law, P, M_start, t0, t, V, x, w):
+def _spin_brakes_under_thrust(law, P, M, omega):
+    """Rows where friction beats the motor's moment at every speed and depth, spin <= omega.
+
+    mu F_min > k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F (Eq. (8)-(9),
+    c at the spin omega): the spin can only fall under a fixed thrust R.
+    """
+    p, c = rational_coefficients(law, P, M, omega)
+    F_min = P.F0 * np.minimum(P.Delta / c, 1.0 / p)
+    return P.mu * F_min > model.spin_moment(P.R, P.k_rot, P.D)
+
+
+def _thrust_spin_steps(law, P, st, M_start, T_burn):
+    """Steps of :func:`_thrust_spin_down` over the whole burn (it ends at the stop).
+
+    Those of the burn (:func:`_thrust_steps`), or N_SPIN_THRUST per the spin-down's
+    length at the starting rate, T_s = I omega / (mu F - k_rot R D/2), if more:
+    a short spin-down changes the drag much within a step of the burn (up to
+    ~20 % through b a omega in Eq. (8)).  A power of two, at most MAX_SPIN_THRUST_STEPS.
+    """
+    F = drag(law, P, st.V, st.omega, st.x)
+    brake = P.mu * F - model.spin_moment(P.R, P.k_rot, P.D)
+    T_s = inertia(P, M_start) * st.omega / np.maximum(brake, 1e-300)
+    want = np.maximum(N_SPIN_THRUST * T_burn / np.maximum(T_s, 1e-300), 1.0)
+    n = 2 ** np.clip(np.ceil(np.log2(np.nan_to_num(want))), 0, 30).astype(np.int64)
+    n = np.maximum(n, _thrust_steps(law, P, st, M_start, T_burn))
+    return np.minimum(n, MAX_SPIN_THRUST_STEPS)
+
+
+def _thrust_spin_down_rk(law, P, st, M_start, T_burn, n):
+    """:func:`_thrust_spin_down` on rows of one step count n: (state, peak, used)."""
+    t0 = st.t
+
+    def rhs(t, y):
+        acc, dw = _thrust_rates(law, P, M_start, t0, t, y[0], y[1], y[2], hold=False)
+        return acc, y[0], dw
+
+    high, low = [st.V.copy()], [st.V.copy()]
+
+    def observe(y, fired):  # the speeds on the way, up to the stop
+        V = np.where(fired, st.V, y[0])
+        high[0], low[0] = np.maximum(high[0], V), np.minimum(low[0], V)
+
+    t, (V, x, w), which = rk4_until(rhs, t0, t0 + T_burn, (st.V, st.x, st.omega), n,
+                                    [lambda t, y: -y[2]], observe)
+    used = (which == 0) & (low[0] > 0) & (V > 0)
+    return State(V, t, x, np.zeros_like(V)), np.maximum(high[0], V), used
+
+
+def _thrust_rates(law, P, M_start, t0, t, V, x, w, hold=True):
     """(dV/dt, d omega/dt) under the fixed thrust R at time t, Eqs. (1)-(4).
 
-    M = M_start - R (t - t0)/I_sp; the spin rate is held at 0 once the spin
-    has stopped and the net moment would brake it further.
+    M = M_start - R (t - t0)/I_sp; with ``hold`` the spin rate is held at 0
+    once the spin has stopped and the net moment would brake it further
+    (without, the spin's stop must be an end point: :func:`rk4_until`).
     """
     M = M_start - P.R * (t - t0) / P.I_sp
     F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
     acc = model.translational_acceleration(M, P.R, F, P.k_rot, P.gs)
-    return acc, _spin_rate_rhs(law, P, inertia(P, M), F, P.R, w)
+    if hold:
+        return acc, _spin_rate_rhs(law, P, inertia(P, M), F, P.R, w)
+    return acc, model.spin_acceleration(inertia(P, M), F, P.R, P.mu, P.k_rot, P.D)
 
 
 def _burn_thrust_rk(law, P, st, M_start, T_burn, n):
+    """RK4 in t over a fixed-thrust burn, held at rest where the thrust cannot move
+    it and the spin at 0 where it brakes (the holds as kinks inside steps: the
+    fallback of :func:`burn_thrust`).  Returns the state at burn-out."""
     R = P.R
     t0 = st.t
 
@@ -858,7 +1302,7 @@ def climb(law, P, st, M_start):
         st, M_start, T_burn = st.copy(), M_start.copy(), T_burn.copy()
         st.put(first, s1.take(first))
         M_start[first], T_burn[first] = M1[first], T1[first]
-    steps = np.minimum(2 * _thrust_steps(P, st, M_start, T_burn), MAX_THRUST_STEPS)
+    steps = np.minimum(2 * _thrust_steps(law, P, st, M_start, T_burn), MAX_THRUST_STEPS)
     out, M, ok = st.copy(), M_start.copy(), np.zeros(M_start.shape, bool)
     for idx, n in step_groups(steps):
         s1, M1, ok1 = _thrust_until(law, P.take(idx), st.take(idx), M_start[idx],
