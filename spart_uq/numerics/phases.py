@@ -810,11 +810,14 @@ def _burn_rk(law, P, st, M_start, M_stop, n):
         worst[0] = np.minimum(worst[0], net)
         R = net / (1.0 - P.k_rot)
         dt = -P.I_sp / R
-        dw = _spin_rate_rhs(law, P, I, F, R, w)
-        if law.spin == "dynamic":
-            hold = (w <= 0) & (model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D) < 0)
+        if law.spin == "dynamic":   # _spin_rate_rhs, with the hold recorded
+            acc = model.spin_acceleration(I, F, R, P.mu, P.k_rot, P.D)
+            hold = (w <= 0) & (acc < 0)
             np.logical_or(held, hold, out=held)
             np.logical_or(free, ~hold, out=free)
+            dw = np.where(hold, 0.0, acc)
+        else:
+            dw = _spin_rate_rhs(law, P, I, F, R, w)
         return dt, V * dt, dw * dt
 
     t, x, w = rk4(rhs, M_start, M_stop, (st.t, st.x, st.omega), n)
@@ -983,8 +986,7 @@ def _spin_cannot_rise_in_burn(P):
     With R = (F - M g s)/(1 - k_rot) the moment is F (kappa - mu) - kappa M g s,
     kappa = k_rot D / (2 (1 - k_rot)): negative whenever kappa <= mu and g s >= 0.
     """
-    kappa = P.k_rot * P.D / (2.0 * (1.0 - P.k_rot))
-    return (kappa <= P.mu) & (P.gs >= 0)
+    return (_motor_arm(P) <= P.mu) & (P.gs >= 0)
 
 
 def burn_thrust(law, P, st, M_start, T_burn):
@@ -1036,23 +1038,20 @@ class _ThrustSwitches:
         return held[0] and (len(held) == 1 or held[1])
 
     def rates(self, P, t, y, held):
-        law, M = self.law, self._mass(P, t)
         at_rest, spin_held = held[0], len(held) > 1 and held[1]
         V = 0.0 * y[0] if at_rest else y[0]
-        w = 0.0 * y[2] if spin_held else np.maximum(y[2], 0.0)
-        F = drag(law, P, V, spin_of(law, P, V, M, w), y[1])
-        acc = (0.0 * F if at_rest
-               else model.translational_acceleration(M, P.R, F, P.k_rot, P.gs))
-        dw = (0.0 * F if spin_held or law.spin != "dynamic"
-              else model.spin_acceleration(inertia(P, M), F, P.R, P.mu, P.k_rot, P.D))
+        w = 0.0 * y[2] if spin_held else y[2]
+        acc, dw = _thrust_rates(self.law, P, P.M_ref, P.t_ref, t, V, y[1], w, hold=False)
+        if at_rest:
+            acc = 0.0 * acc
+        if spin_held or self.law.spin != "dynamic":
+            dw = 0.0 * dw
         return acc, V, dw
 
     def release(self, P, t, y, j):
         law, M = self.law, self._mass(P, t)
         if j == 0:   # the net force at rest
-            zero = 0.0 * y[0]
-            F = drag(law, P, zero, spin_of(law, P, zero, M, np.maximum(y[2], 0.0)), y[1])
-            return (1.0 - P.k_rot) * P.R + M * P.gs - F
+            return _rest_force(law, P, M, y[2], y[1])
         F = drag(law, P, np.maximum(y[0], 0.0), 0.0 * y[2], y[1])
         return model.spin_moment(P.R, P.k_rot, P.D) - P.mu * F
 
@@ -1147,17 +1146,24 @@ def _thrust_steps(law, P, st, M_start, T_burn):
     return np.minimum(2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int), MAX_THRUST_STEPS)
 
 
+def _rest_force(law, P, M, omega, x):
+    """Net force of (1) at V = 0 under the fixed thrust R [N]:
+    (1 - k_rot) R + M g s - F(0, omega, x); the penetrator at rest moves where > 0."""
+    zero = 0.0 * x
+    F = drag(law, P, zero, spin_of(law, P, zero, M, np.maximum(omega, 0.0)), x)
+    return (1.0 - P.k_rot) * P.R + M * P.gs - F
+
+
 def _stall_time(law, P, st, M_start):
     """T_stop [s] of :func:`_thrust_steps`: M V / (F - push) where the net force at
-    rest, push - F(0), is negative (push = (1 - k_rot) R + M g s), else inf."""
+    rest (:func:`_rest_force`) is negative (push = (1 - k_rot) R + M g s), else inf."""
     push = (1.0 - P.k_rot) * P.R + M_start * P.gs
-    zero = np.zeros_like(st.V)
-    w = np.maximum(st.omega, 0.0)
-    at_rest = drag(law, P, zero, spin_of(law, P, zero, M_start, w), st.x)
     V = np.maximum(st.V, 0.0)
+    w = np.maximum(st.omega, 0.0)
     brake = drag(law, P, V, spin_of(law, P, V, M_start, w), st.x) - push
     T = M_start * V / np.maximum(brake, 1e-300)
-    return np.where((push < at_rest) & (brake > 0) & (V > 0), T, np.inf)
+    return np.where((_rest_force(law, P, M_start, st.omega, st.x) < 0) & (brake > 0) & (V > 0),
+                    T, np.inf)
 
 
 def _thrust_spin_down(law, P, st, M_start, T_burn):
