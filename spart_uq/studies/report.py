@@ -145,8 +145,7 @@ def _deterministic_band(runs):
 SUMMARY_NOTE = (
     f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples) up to "
     f"{BOOTSTRAP_MAX:,} runs; beyond, the normal interval of the mean and the distribution-free "
-    "order-statistic interval of each quantile. Probabilities have Wilson intervals. "
-    "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %).")
+    "order-statistic interval of each quantile. Probabilities have Wilson intervals.")
 
 
 SOBOL_SUMMARY_NOTE = (
@@ -159,13 +158,13 @@ SOBOL_SUMMARY_NOTE = (
     "points are not independent draws either: the interval of a smooth statistic such as the "
     "mean is conservative, but the probability of a narrow band can vary from one design to "
     "the next by more than its interval says (README); a montecarlo study gives independent "
-    "draws. Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %).")
+    "draws.")
 MORRIS_SUMMARY_NOTE = (
     "These statistics are over the points of the Morris design. Those lie on a {levels}-level "
     "grid and share all but one coordinate with their neighbours along each trajectory, so "
     "they describe the design, not the distribution of the outputs, and have no intervals; "
-    "a montecarlo or sobol study estimates that distribution. Depths are in m, T_ps in s; G is "
-    "a ratio (0.024 is a gain of 2.4 %).")
+    "a montecarlo or sobol study estimates that distribution.")
+UNITS_NOTE = "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %)."
 
 
 def _indices_note(study):
@@ -185,12 +184,14 @@ def _indices_note(study):
 def _summary_note(study):
     s = study.settings
     if study.method == "sobol":
-        return SOBOL_SUMMARY_NOTE.format(
+        note = SOBOL_SUMMARY_NOTE.format(
             per=sobol_rows_per_base(len(study.names), s["second_order"]), N=s["N"],
             conf=s["conf_level"])
-    if study.method == "morris":
-        return MORRIS_SUMMARY_NOTE.format(levels=s["levels"])
-    return SUMMARY_NOTE.format(s.get("conf_level", 0.95))
+    elif study.method == "morris":
+        note = MORRIS_SUMMARY_NOTE.format(levels=s["levels"])
+    else:
+        note = SUMMARY_NOTE.format(s.get("conf_level", 0.95))
+    return f"{note} {UNITS_NOTE}"
 
 
 def _uq_sections(result, figs):
