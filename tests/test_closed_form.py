@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from spart_uq import model, simulate
-from spart_uq.numerics.phases import Law, Rows, State, coast_rk
+from spart_uq.numerics.coast import coast_rk
+from spart_uq.numerics.rows import Law, Rows, State
 from spart_uq.numerics.reference import reference_mission
 
 CASES = [dict(M0=612.0, V_ent=260.3, theta_deg=90.0), dict(M0=200.0, V_ent=480.0, theta_deg=40.0),

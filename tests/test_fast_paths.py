@@ -8,8 +8,8 @@ import pytest
 from spart_uq import model, simulate
 from spart_uq.numerics import integrate
 from spart_uq.numerics.integrate import collocate, cubic_factor, gauss_collocation, rk4
-from spart_uq.numerics.phases import (SPIN_TIERS, Law, Rows, State, drag, inertia, spin_down,
-                                      spin_down_is_smooth, spin_down_tier)
+from spart_uq.numerics.rows import Law, Rows, State, drag, inertia
+from spart_uq.numerics.spin_down import SPIN_TIERS, spin_down, spin_down_is_smooth, spin_down_tier
 from spart_uq.numerics.reference import reference_mission
 
 DEPTHS = ["L_in", "L_vopt", "L_ps", "L_v0", "L_tot", "T_ps"]

@@ -4,10 +4,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import model
-from .phases import (NEG_THRUST, NO_STOP, Law, Rows, State, _spin_cannot_rise_in_burn,
-                     burn_closed, burn_matched, burn_thrust, closed_antiderivative, climb,
-                     coast, rational_coefficients, spin_down, spin_down_tier,
-                     where_rows)
+from .burn import burn_closed, burn_matched, spin_cannot_rise_in_burn
+from .coast import closed_antiderivative, coast
+from .rows import NEG_THRUST, NO_STOP, Law, Rows, State, rational_coefficients, where_rows
+from .spin_down import spin_down, spin_down_tier
+from .thrust import burn_thrust, climb
 
 #: Codes of the ``status`` column.
 STATUS = ("ok", NO_STOP, NEG_THRUST)
@@ -49,7 +50,7 @@ def v_opt_numeric(law, P):
 
 
 def solve(law, engine, P):
-    """Advance every row of ``P`` (a :class:`~.phases.Rows`) through its mission.
+    """Advance every row of ``P`` (a :class:`~.rows.Rows`) through its mission.
 
     Returns a dict of the :data:`OUTPUTS` arrays and ``status``, an int8 code
     into :data:`STATUS`.  Rows whose whole mission has closed forms take
@@ -62,7 +63,7 @@ def solve(law, engine, P):
     elif law.spin == "routh":
         fast &= np.isnan(P.I)
     elif law.spin == "dynamic":
-        fast &= _spin_cannot_rise_in_burn(P)
+        fast &= spin_cannot_rise_in_burn(P)
         closed = _solve_spin_down_closed
     out = (closed(law, engine, P) if fast.all()
            else _split(law, engine, P, fast, closed, _solve_general))
@@ -118,10 +119,10 @@ def _split(law, engine, P, mask, fn_true, fn_false):
 def _solve_spin_down_closed(law, engine, P):
     """Dynamic spin whose spin stops before V_opt and cannot restart in the burn, alpha = 0.
 
-    The spin-down at M0 by collocation (:func:`~.phases.spin_down`); from there
+    The spin-down at M0 by collocation (:func:`~.spin_down.spin_down`); from there
     on omega = 0, and the rest of the mission is :func:`_solve_closed` with a
     fixed spin of 0 from the speed where the spin stopped.  Rows whose
-    spin-down does not suit the collocation (:func:`~.phases.spin_down_tier`:
+    spin-down does not suit the collocation (:func:`~.spin_down.spin_down_tier`:
     it may outlast the coast to V_opt, or its drag varies too fast) go to
     :func:`_solve_general`.
     """

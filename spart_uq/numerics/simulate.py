@@ -9,7 +9,7 @@ import pandas as pd
 
 from .. import model
 from .mission import OUTPUTS, STATUS, solve, v_opt_numeric
-from .phases import Law, Rows
+from .rows import Law, Rows
 
 SPIN_LAWS = ("none", "constant", "routh", "dynamic")
 ENGINES = ("matched", "constant_thrust")
