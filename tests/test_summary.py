@@ -1,6 +1,5 @@
 """Summary statistics of an output: intervals that cover, seeded and bounded in memory."""
 import numpy as np
-import pandas as pd
 import pytest
 
 from spart_uq.probability.analysis import BOOTSTRAP_MAX, summarize
