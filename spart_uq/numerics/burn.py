@@ -114,7 +114,7 @@ def _matched_rates(law, P, M, y, frozen):
     """((dt, dx, d omega)/dM, F) of a matched burn at V_opt, Eqs. (1)-(4), dynamic spin.
 
     y = (t, x, omega); ``frozen``: the spin held at 0, its rate too; else the
-    spin rate is free (no hold at 0: the stop is an end point, :func:`rk4_until`).
+    spin rate is free (no hold at 0: the stop is an end point, :func:`~.switching.rk4_until`).
     """
     t, x, w = y
     V = P.V_opt
@@ -128,7 +128,7 @@ def _matched_rates(law, P, M, y, frozen):
 
 def _frozen_moment(law, P, M, x):
     """Net moment of (2)-(4) at omega = 0 in a matched burn [N m]:
-    (kappa - mu) F - kappa M g s (:func:`motor_arm`)."""
+    (kappa - mu) F - kappa M g s (:func:`~.rows.motor_arm`)."""
     kappa = motor_arm(P)
     F = drag(law, P, P.V_opt, 0.0 * M, x)
     return (kappa - P.mu) * F - kappa * M * P.gs

@@ -108,7 +108,7 @@ def _derive(cols, law):
 
 def _v_opt(law, rule, P):
     """V_opt [m/s] of a block by the chosen rule (the friction arm mu, Eq. (3), of
-    :class:`Rows` is derived where first needed)."""
+    :class:`~.rows.Rows` is derived where first needed)."""
     if isinstance(rule, float):
         return np.full_like(P.F0, rule)
     if rule == "numeric":

@@ -167,7 +167,7 @@ def _thrust_steps(law, P, st, M_start, T_burn):
     the thrust cannot hold the penetrator at rest from the start (net force (1)
     at V = 0 negative) it stalls within about T_stop = M V / (F - (1 - k_rot) R
     - M g s): at least N_STALL steps per T_stop (the steps after the stall cost
-    nothing, :func:`_still_pass`).  Rounded up to a power of two, at most
+    nothing, :func:`~.switching._still_pass`).  Rounded up to a power of two, at most
     MAX_THRUST_STEPS (a function of the row alone).
     """
     push = (1.0 - P.k_rot) * P.R + M_start * P.gs - P.F0
@@ -208,7 +208,7 @@ def _thrust_spin_down(law, P, st, M_start, T_burn):
     Used for rows whose braking moment beats the motor's for any speed (mu F_min >
     k_rot R D/2 with F_min = F0 min(Delta/c, 1/p) <= F), omega' = (k_rot R D/2 -
     mu F)/I < 0 from (2)-(4): RK4 in t (:func:`_thrust_spin_steps`) up to the
-    step in which omega reaches 0, that step cut where it does (:func:`rk4_until`),
+    step in which omega reaches 0, that step cut where it does (:func:`~.switching.rk4_until`),
     so the stop is an end point.  (RK4 in omega all the way took its longest
     steps in time where the speed changes fastest, at the start: 48 steps left
     2e-5 after a slow entry.)  For
@@ -289,7 +289,7 @@ def _thrust_rates(law, P, M_start, t0, t, V, x, w, hold=True):
 
     M = M_start - R (t - t0)/I_sp; with ``hold`` the spin rate is held at 0
     once the spin has stopped and the net moment would brake it further
-    (without, the spin's stop must be an end point: :func:`rk4_until`).
+    (without, the spin's stop must be an end point: :func:`~.switching.rk4_until`).
     """
     M = M_start - P.R * (t - t0) / P.I_sp
     F = drag(law, P, V, spin_of(law, P, V, M, np.maximum(w, 0.0)), x)
