@@ -117,6 +117,7 @@ def test_sobol_summary_intervals_count_base_points_not_runs(ishigami_sobol):
         assert width > naive.loc[k, "high"] - naive.loc[k, "low"], k
     text = res.report.read_text(encoding="utf-8")
     assert f"the 8 runs of each of its {n:,} base points share coordinates" in text
+    assert "resamples the base points as if they were independent draws" in text  # conf
 
 
 def test_ishigami_morris_mu_star_matches_the_closed_form(tmp_path):

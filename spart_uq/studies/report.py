@@ -165,6 +165,13 @@ MORRIS_SUMMARY_NOTE = (
     "they describe the design, not the distribution of the outputs, and have no intervals; "
     "a montecarlo or sobol study estimates that distribution.")
 UNITS_NOTE = "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %)."
+#: What the Sobol' `conf` column is worth (measured on the flagship, README).
+SOBOL_CONF_NOTE = (
+    "The bootstrap, as SALib's, resamples the base points as if they were independent draws. "
+    "Scrambled Sobol' points are spread more evenly than that, so for a smooth output these "
+    "intervals are conservative, often by far: on the flagship study the indices varied between "
+    "8 seeds of the design 5-160 times less than the half-widths imply. For the design's own "
+    "spread, run the study under a few seeds.")
 
 
 def _indices_note(study):
@@ -178,7 +185,7 @@ def _indices_note(study):
                 f"mu_star's {s['conf_level']:.0%} bootstrap interval ({s['num_resamples']} "
                 "resamples of the trajectories).")
     return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} bootstrap interval "
-            f"({s['num_resamples']} resamples of the base points).")
+            f"({s['num_resamples']} resamples of the base points). {SOBOL_CONF_NOTE}")
 
 
 def _summary_note(study):
