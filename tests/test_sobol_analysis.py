@@ -244,3 +244,50 @@ def test_a_base_point_s_runs_are_consecutive_rows_of_salib_s_design(second_order
             np.testing.assert_array_equal(BA[:, j], A[:, j])
     # A and B are draws of their own: no row of one is a row of the other
     assert not (A[:, None, :] == B[None, :, :]).all(axis=2).any()
+
+
+def test_replicated_intervals_cover_ishigami_s_indices():
+    # R = 8 independent scrambles of N = 256: the Student-t intervals over them
+    # cover the analytical S1 and ST at about their 95 % level (the bootstrap
+    # of one design covers too, but its half-widths are many times that
+    # design's real error for smooth outputs: README)
+    from spart_uq.probability.analysis import sobol_indices
+    from spart_uq.probability.sampling import sobol_design
+    names = ["x1", "x2", "x3"]
+    a, b = 7.0, 0.1
+    V = a**2 / 8 + b * np.pi**4 / 5 + b**2 * np.pi**8 / 18 + 0.5
+    V1, V2, V13 = 0.5 * (1 + b * np.pi**4 / 5) ** 2, a**2 / 8, b**2 * np.pi**8 * 8 / 225
+    exact = {("x1", "S1"): V1 / V, ("x2", "S1"): V2 / V, ("x3", "S1"): 0.0,
+             ("x1", "ST"): (V1 + V13) / V, ("x2", "ST"): V2 / V, ("x3", "ST"): V13 / V}
+    covered, total = 0, 0
+    for seed in range(12):
+        X = sobol_design(names, 256, second_order=False, seed=seed, replicates=8)
+        assert X.shape == (8 * 256 * 5, 3)
+        Y = Ishigami.evaluate(-np.pi + 2 * np.pi * X)
+        df = sobol_indices(names, Y, output="Y", second_order=False, num_resamples=1,
+                           conf_level=0.95, seed=seed, replicates=8).set_index(
+                               ["parameter", "index"])
+        for key, true in exact.items():
+            total += 1
+            covered += abs(df.loc[key, "value"] - true) <= df.loc[key, "conf"]
+    # 72 intervals at 95 %: 68.4 expected; below 62 has probability < 0.2 %
+    assert covered >= 62, covered
+
+
+def test_the_first_replicate_is_the_unreplicated_design():
+    from spart_uq.probability.sampling import sobol_design
+    one = sobol_design(["p", "q"], 64, second_order=True, seed=9)
+    four = sobol_design(["p", "q"], 64, second_order=True, seed=9, replicates=4)
+    assert four.shape == (4 * one.shape[0], 2)
+    np.testing.assert_array_equal(four[:one.shape[0]], one)
+    blocks = np.split(four, 4)
+    for i in range(4):
+        for j in range(i + 1, 4):
+            assert not np.array_equal(blocks[i], blocks[j])
+
+
+def test_replicates_must_split_the_output():
+    from spart_uq.probability.analysis import sobol_indices
+    with pytest.raises(ValueError, match="replicates"):
+        sobol_indices(["p", "q"], np.zeros(6 * 16 * 3 + 1), output="Y", second_order=True,
+                      num_resamples=1, conf_level=0.95, seed=0, replicates=3)

@@ -120,6 +120,40 @@ def test_sobol_summary_intervals_count_base_points_not_runs(ishigami_sobol):
     assert "resamples the base points as if they were independent draws" in text  # conf
 
 
+def test_replicated_sobol_study_intervals_from_the_designs_spread(tmp_path):
+    # replicates = 4: four scrambles of N = 512, stacked; the indices are the
+    # mean of the four designs' estimates, conf their Student-t half-width
+    from scipy import stats
+
+    from spart_uq.probability.analysis import sobol_indices
+    text = (STUDIES / "ishigami_sobol.toml").read_text()
+    assert text.count("N = 8192") == 1
+    path = tmp_path / "ishigami_replicated.toml"
+    path.write_text(text.replace("N = 8192", "N = 512\nreplicates = 4"))
+    res = run_study(path, out=tmp_path / "out", jobs=1, progress=False)
+    Y = pd.read_parquet(res.out_dir / "samples.parquet", columns=["Y"]).Y.to_numpy()
+    per = 8                                   # runs per base point, d = 3, second order
+    assert Y.size == 4 * 512 * per
+    ind = res.tables["indices"]
+    blocks = [sobol_indices(["x1", "x2", "x3"], Yr, output="Y", second_order=True,
+                            num_resamples=1, conf_level=0.95, seed=7)
+              for Yr in np.split(Y, 4)]
+    values = np.stack([b["value"].to_numpy() for b in blocks])
+    np.testing.assert_allclose(ind["value"], values.mean(axis=0), rtol=0, atol=1e-15)
+    half = stats.t.ppf(0.975, 3) * values.std(axis=0, ddof=1) / 2.0
+    np.testing.assert_allclose(ind["conf"], half, rtol=1e-12)
+    assert (ind["conf"] > 0).all()
+    for key, true in ISHIGAMI.items():        # within a few half-widths of the truth
+        sel = (ind["index"] == key[0]) & (ind.parameter == key[1])
+        sel &= (ind.parameter_2 == key[2]) if len(key) == 3 else ind.parameter_2.isna()
+        row = ind[sel].iloc[0]
+        assert abs(row.value - true) < 4 * row.conf + 0.01, (key, row.value, row.conf)
+    assert set(res.tables["convergence"].N) == {64, 128, 256, 512}
+    report = res.report.read_text(encoding="utf-8")
+    assert "4 independently scrambled designs of 512 base points" in report
+    assert "each of its 2,048 base points share coordinates" in report
+
+
 def test_ishigami_morris_mu_star_matches_the_closed_form(tmp_path):
     res = run_study(STUDIES / "ishigami_morris.toml", out=tmp_path, jobs=1, progress=False)
     ind = res.tables["indices"]
@@ -335,6 +369,7 @@ second_order = false
 num_resamples = 50
 conf_level = 0.9
 convergence = false
+replicates = 3
 
 [inputs.F0]
 dist = "uniform"
@@ -385,7 +420,7 @@ def test_parse_study_round_trip():
                         "B": Distribution("truncnorm", (11.0, 1.0, 9.0, 13.0)),
                         "omega0": Distribution("lognormal", (5.8, 0.1))}
     assert s.settings == {"N": 128, "second_order": False, "num_resamples": 50,
-                          "conf_level": 0.9, "convergence": False}
+                          "conf_level": 0.9, "convergence": False, "replicates": 3}
     assert s.chunk_rows == 333
     assert [v[0] for v in s.variants] == ["base", "dyn"]
     assert s.variants[1][1] == {**s.model, "spin": "dynamic"} and s.variants[1][2] == s.gain
@@ -398,7 +433,7 @@ def test_defaults_are_filled_in():
     assert s.model == {"spin": "constant", "engine": "matched", "v_opt": "poncelet",
                        "gravity": True}
     assert s.settings == {"N": 1024, "second_order": True, "num_resamples": 1000,
-                          "conf_level": 0.95, "convergence": True}
+                          "conf_level": 0.95, "convergence": True, "replicates": 1}
 
 
 def test_canonical_is_json_and_fingerprint_tracks_the_text():
@@ -491,6 +526,11 @@ BAD = {
     "N not a power of two": ([("N = 64", "N = 48")], "", ["sobol.N", "power of two"]),
     "N a small power of two": ([("N = 64", "N = 8")], "", ["sobol.N", "power of two"]),
     "string for N": ([("N = 64", 'N = "64"')], "", ["sobol.N", "integer"]),
+    "no replicates": ([("N = 64", "N = 64\nreplicates = 0")], "", ["sobol.replicates", ">= 1"]),
+    "boolean replicates": ([("N = 64", "N = 64\nreplicates = true")], "",
+                           ["sobol.replicates", "integer"]),
+    "fractional replicates": ([("N = 64", "N = 64\nreplicates = 2.5")], "",
+                              ["sobol.replicates", "integer"]),
     "number for spin": ([('spin = "constant"', "spin = 3")], "", ["model.spin", "constant"]),
     "M_ch >= M0 in [scenario]": ([("row = 2", "M0 = 100.0\nM_ch = 150.0")], "",
                                  ["scenario", "M_ch", "M0"]),

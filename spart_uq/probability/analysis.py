@@ -23,8 +23,23 @@ _BOOT_BLOCK = 4_000_000    # resampled values held at once (32 MB)
 INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
 
-def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, seed):
-    """Tidy S1/ST(/S2) table for one output of a Saltelli design (see sobol_analysis)."""
+def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, seed,
+                  replicates=1):
+    """Tidy S1/ST(/S2) table for one output of a Saltelli design (see sobol_analysis).
+
+    ``replicates`` R > 1: Y holds R independently scrambled designs of equal
+    size, stacked (:func:`~.sampling.sobol_design`).  Each index is then the
+    mean of the R designs' estimates, and ``conf`` the half-width of its
+    Student-t interval over them, t(R - 1) sd / sqrt(R): an interval from the
+    design's real spread, where the bootstrap (R = 1, ``num_resamples``
+    resamples of the base points as if they were independent draws) is
+    conservative for scrambled Sobol' points.
+    """
+    if replicates > 1:
+        return _over_replicates(
+            [sobol_indices(names, Yr, output=output, second_order=second_order,
+                           num_resamples=1, conf_level=conf_level, seed=seed)
+             for Yr in _replicate_blocks(Y, replicates)], conf_level)
     _require_finite(output, Y)
     res = sobol_analysis.analyze(unit_problem(names), np.asarray(Y, float),
                                  calc_second_order=second_order, num_resamples=num_resamples,
@@ -35,12 +50,20 @@ def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, 
 
 
 def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_base,
-                      num_resamples=200, steps=4):
+                      num_resamples=200, steps=4, replicates=1):
     """S1 and ST on the first N/2^k base points of the design, k = steps-1 .. 0.
 
     SALib's Saltelli design is laid out base point by base point, so a prefix
-    of N' (2d + 2) rows is itself the design of N'.
+    of N' (2d + 2) rows is itself the design of N'.  ``replicates`` R > 1:
+    the same on each of R stacked designs of n_base base points, combined as
+    in :func:`sobol_indices`.
     """
+    if replicates > 1:
+        return _over_replicates(
+            [sobol_convergence(names, Yr, output=output, second_order=second_order,
+                               conf_level=conf_level, seed=seed, n_base=n_base,
+                               num_resamples=1, steps=steps)
+             for Yr in _replicate_blocks(Y, replicates)], conf_level)
     per = sobol_rows_per_base(len(names), second_order)
     rows = []
     for k in range(steps - 1, -1, -1):
@@ -52,6 +75,27 @@ def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_bas
         df = df[df["index"].isin(["S1", "ST"])].assign(N=n)
         rows.append(df)
     return pd.concat(rows, ignore_index=True)[["output", "parameter", "index", "N", "value", "conf"]]
+
+
+def _replicate_blocks(Y, replicates):
+    """The R equal blocks of a stacked replicated design's output."""
+    Y = np.asarray(Y, float)
+    if Y.shape[0] % replicates:
+        raise ValueError(f"replicates: {Y.shape[0]} runs do not split into {replicates} "
+                         "equal designs")
+    return np.split(Y, replicates)
+
+
+def _over_replicates(tables, conf_level):
+    """One index table from the same table of R independent designs: the mean of
+    each value, and the half-width t(R - 1) sd / sqrt(R) of its interval."""
+    values = np.stack([t["value"].to_numpy() for t in tables])
+    R = values.shape[0]
+    out = tables[0].copy()
+    out["value"] = values.mean(axis=0)
+    half = stats.t.ppf(0.5 + conf_level / 2, R - 1) / np.sqrt(R)
+    out["conf"] = half * values.std(axis=0, ddof=1)
+    return out
 
 
 def sobol_rows_per_base(d, second_order):

@@ -20,9 +20,9 @@ def child_seed(seed, *key):
     return np.random.SeedSequence(seed, spawn_key=tuple(key))
 
 
-def _int_seed(seed, key):
+def _int_seed(seed, *key):
     """A positive int for SALib/scipy seeds (never 0, which SALib mistreats)."""
-    return int(child_seed(seed, key).generate_state(1, np.uint32)[0]) | 1
+    return int(child_seed(seed, *key).generate_state(1, np.uint32)[0]) | 1
 
 
 def unit_problem(names):
@@ -30,11 +30,22 @@ def unit_problem(names):
     return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
 
 
-def sobol_design(names, N, *, second_order, seed):
-    """SALib's Saltelli/Sobol' design: (N (2d + 2), d) or (N (d + 2), d) unit points."""
+def sobol_design(names, N, *, second_order, seed, replicates=1):
+    """SALib's Saltelli/Sobol' design: (N (2d + 2), d) or (N (d + 2), d) unit points.
+
+    ``replicates`` R > 1: R independently scrambled designs of N base points
+    each, stacked, (R N (2d + 2), d) or (R N (d + 2), d).  The first is the
+    design of R = 1.
+    """
     from SALib.sample import sobol as salib_sobol
-    return salib_sobol.sample(unit_problem(names), N, calc_second_order=second_order,
-                              scramble=True, seed=_int_seed(seed, _SOBOL))
+
+    def one(r):
+        key = (_SOBOL,) if r == 0 else (_SOBOL, r)
+        return salib_sobol.sample(unit_problem(names), N, calc_second_order=second_order,
+                                  scramble=True, seed=_int_seed(seed, *key))
+    if replicates == 1:
+        return one(0)
+    return np.concatenate([one(r) for r in range(replicates)])
 
 
 def morris_design(names, trajectories, *, levels, seed):

@@ -31,7 +31,7 @@ TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0,
 
 METHOD_DEFAULTS = {
     "sobol": {"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
-              "convergence": True},
+              "convergence": True, "replicates": 1},
     "morris": {"trajectories": 20, "levels": 4, "num_resamples": 1000, "conf_level": 0.95},
     "montecarlo": {"N": 10000, "sampling": "random", "conf_level": 0.95},
     "table1": {},

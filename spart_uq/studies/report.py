@@ -170,8 +170,8 @@ SOBOL_CONF_NOTE = (
     "The bootstrap, as SALib's, resamples the base points as if they were independent draws. "
     "Scrambled Sobol' points are spread more evenly than that, so for a smooth output these "
     "intervals are conservative, often by far: on the flagship study the indices varied between "
-    "8 seeds of the design 5-160 times less than the half-widths imply. For the design's own "
-    "spread, run the study under a few seeds.")
+    "8 seeds of the design 5-160 times less than the half-widths imply. For intervals from the "
+    "design's own spread, set `replicates` in [sobol].")
 
 
 def _indices_note(study):
@@ -184,6 +184,11 @@ def _indices_note(study):
                 f"{step:.4g} in u. They are in the output's unit. `conf` is the half-width of "
                 f"mu_star's {s['conf_level']:.0%} bootstrap interval ({s['num_resamples']} "
                 "resamples of the trajectories).")
+    if s["replicates"] > 1:
+        return (f"Each index is the mean of its estimates on {s['replicates']} independently "
+                f"scrambled designs of {s['N']:,} base points, and `conf` the half-width of its "
+                f"{s['conf_level']:.0%} Student-t interval over them (t with "
+                f"{s['replicates'] - 1} degrees of freedom): the designs' real spread.")
     return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} bootstrap interval "
             f"({s['num_resamples']} resamples of the base points). {SOBOL_CONF_NOTE}")
 
@@ -192,7 +197,8 @@ def _summary_note(study):
     s = study.settings
     if study.method == "sobol":
         note = SOBOL_SUMMARY_NOTE.format(
-            per=sobol_rows_per_base(len(study.names), s["second_order"]), N=s["N"],
+            per=sobol_rows_per_base(len(study.names), s["second_order"]),
+            N=s["N"] * s["replicates"],
             conf=s["conf_level"])
     elif study.method == "morris":
         note = MORRIS_SUMMARY_NOTE.format(levels=s["levels"])

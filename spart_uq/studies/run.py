@@ -195,7 +195,8 @@ def design_for(study):
     """The unit design of a study (None for streamed plain Monte Carlo)."""
     s, names = study.settings, study.names
     if study.method == "sobol":
-        return sobol_design(names, s["N"], second_order=s["second_order"], seed=study.seed)
+        return sobol_design(names, s["N"], second_order=s["second_order"], seed=study.seed,
+                            replicates=s["replicates"])
     if study.method == "morris":
         return morris_design(names, s["trajectories"], levels=s["levels"], seed=study.seed)
     if s["sampling"] == "lhs":
@@ -328,7 +329,7 @@ def analyse(study, folder, ev):
         for o in study.outputs:
             Y = data[o].to_numpy()
             kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
-                      seed=seed)
+                      seed=seed, replicates=s["replicates"])
             idx.append(analysis.sobol_indices(names, Y, num_resamples=s["num_resamples"], **kw))
             if s["convergence"]:
                 conv.append(analysis.sobol_convergence(names, Y, n_base=s["N"], **kw))
