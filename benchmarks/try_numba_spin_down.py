@@ -41,7 +41,7 @@ except ImportError:
     sys.exit("this experiment needs numba: pip install numba")
 
 
-@numba.njit(fastmath=False, boundscheck=False, cache=False)
+@numba.njit(fastmath=False, boundscheck=False, cache=False, error_model="numpy")
 def _kernel(V0, w0, t0, x0, I, mu, M, gs, b, a, B, F0, Delta, b1, omega1,
             cn, A, bw, sweeps, V_out, t_out, x_out):  # pragma: no cover - compiled
     s, m = cn.shape[0], V0.shape[0]
