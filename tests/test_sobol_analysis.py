@@ -259,7 +259,7 @@ def test_replicated_intervals_cover_ishigami_s_indices():
     V1, V2, V13 = 0.5 * (1 + b * np.pi**4 / 5) ** 2, a**2 / 8, b**2 * np.pi**8 * 8 / 225
     exact = {("x1", "S1"): V1 / V, ("x2", "S1"): V2 / V, ("x3", "S1"): 0.0,
              ("x1", "ST"): (V1 + V13) / V, ("x2", "ST"): V2 / V, ("x3", "ST"): V13 / V}
-    covered, total = 0, 0
+    covered, values, confs = 0, [], []
     for seed in range(12):
         X = sobol_design(names, 256, second_order=False, seed=seed, replicates=8)
         assert X.shape == (8 * 256 * 5, 3)
@@ -267,23 +267,35 @@ def test_replicated_intervals_cover_ishigami_s_indices():
         df = sobol_indices(names, Y, output="Y", second_order=False, num_resamples=1,
                            conf_level=0.95, seed=seed, replicates=8).set_index(
                                ["parameter", "index"])
-        for key, true in exact.items():
-            total += 1
-            covered += abs(df.loc[key, "value"] - true) <= df.loc[key, "conf"]
+        values.append([df.loc[key, "value"] for key in exact])
+        confs.append([df.loc[key, "conf"] for key in exact])
+        covered += sum(abs(df.loc[key, "value"] - true) <= df.loc[key, "conf"]
+                       for key, true in exact.items())
     # 72 intervals at 95 %: 68.4 expected; below 62 has probability < 0.2 %
     assert covered >= 62, covered
+    # and not by being too wide: the mean half-width is t(7) times the spread
+    # of the estimates over the 12 seeds (within the noise of 12 seeds; without
+    # the 1/sqrt(R) it would be 2.8 times that)
+    ratio = np.mean(confs, axis=0) / (2.365 * np.std(values, axis=0, ddof=1))
+    assert np.all((0.5 < ratio) & (ratio < 2.0)), ratio
 
 
-def test_the_first_replicate_is_the_unreplicated_design():
-    from spart_uq.probability.sampling import sobol_design
+def test_each_replicate_is_a_design_of_its_own_scramble():
+    # replicate r is SALib's design under its own child seed (spawn key
+    # (sobol, r)), not a block of one longer sequence; replicate 0 is the
+    # unreplicated design
+    from spart_uq.probability.sampling import _SOBOL, _int_seed, sobol_design, unit_problem
     one = sobol_design(["p", "q"], 64, second_order=True, seed=9)
     four = sobol_design(["p", "q"], 64, second_order=True, seed=9, replicates=4)
     assert four.shape == (4 * one.shape[0], 2)
     np.testing.assert_array_equal(four[:one.shape[0]], one)
-    blocks = np.split(four, 4)
-    for i in range(4):
-        for j in range(i + 1, 4):
-            assert not np.array_equal(blocks[i], blocks[j])
+    for r, block in enumerate(np.split(four, 4)):
+        key = (_SOBOL,) if r == 0 else (_SOBOL, r)
+        own = salib_sample.sample(unit_problem(["p", "q"]), 64, calc_second_order=True,
+                                  scramble=True, seed=_int_seed(9, *key))
+        np.testing.assert_array_equal(block, own)
+    seeds = {_int_seed(9, _SOBOL)} | {_int_seed(9, _SOBOL, r) for r in range(1, 4)}
+    assert len(seeds) == 4
 
 
 def test_replicates_must_split_the_output():
@@ -291,3 +303,12 @@ def test_replicates_must_split_the_output():
     with pytest.raises(ValueError, match="replicates"):
         sobol_indices(["p", "q"], np.zeros(6 * 16 * 3 + 1), output="Y", second_order=True,
                       num_resamples=1, conf_level=0.95, seed=0, replicates=3)
+
+
+def test_replicated_runs_without_a_value_are_counted_over_all_designs():
+    from spart_uq.probability.analysis import sobol_indices
+    Y = np.ones(3 * 16 * 6)
+    Y[[5, 16 * 6 + 7, 2 * 16 * 6 + 9]] = np.nan      # one in each of the 3 designs
+    with pytest.raises(ValueError, match="has 3 runs without a value"):
+        sobol_indices(["p", "q"], Y, output="Y", second_order=True, num_resamples=1,
+                      conf_level=0.95, seed=0, replicates=3)

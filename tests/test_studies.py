@@ -148,7 +148,12 @@ def test_replicated_sobol_study_intervals_from_the_designs_spread(tmp_path):
         sel &= (ind.parameter_2 == key[2]) if len(key) == 3 else ind.parameter_2.isna()
         row = ind[sel].iloc[0]
         assert abs(row.value - true) < 4 * row.conf + 0.01, (key, row.value, row.conf)
-    assert set(res.tables["convergence"].N) == {64, 128, 256, 512}
+    conv = res.tables["convergence"]
+    assert set(conv.N) == {64, 128, 256, 512}
+    # at the full N the convergence table is the replicated S1/ST table
+    full = conv[conv.N == 512].reset_index(drop=True)
+    first = ind[ind["index"].isin(["S1", "ST"])].reset_index(drop=True)
+    np.testing.assert_allclose(full[["value", "conf"]], first[["value", "conf"]], atol=1e-12)
     report = res.report.read_text(encoding="utf-8")
     assert "4 independently scrambled designs of 512 base points" in report
     assert "each of its 2,048 base points share coordinates" in report

@@ -35,12 +35,12 @@ def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, 
     resamples of the base points as if they were independent draws) is
     conservative for scrambled Sobol' points.
     """
+    _require_finite(output, Y)   # over all runs, before any split
     if replicates > 1:
         return _over_replicates(
             [sobol_indices(names, Yr, output=output, second_order=second_order,
                            num_resamples=1, conf_level=conf_level, seed=seed)
              for Yr in _replicate_blocks(Y, replicates)], conf_level)
-    _require_finite(output, Y)
     res = sobol_analysis.analyze(unit_problem(names), np.asarray(Y, float),
                                  calc_second_order=second_order, num_resamples=num_resamples,
                                  conf_level=conf_level, seed=bootstrap_rng(seed, 1))
