@@ -170,8 +170,8 @@ SOBOL_CONF_NOTE = (
     "The bootstrap, as SALib's, resamples the base points as if they were independent draws. "
     "Scrambled Sobol' points are spread more evenly than that, so for a smooth output these "
     "intervals are conservative, often by far: on the flagship study the indices varied between "
-    "8 seeds of the design 5-160 times less than the half-widths imply. For intervals from the "
-    "design's own spread, set `replicates` in [sobol].")
+    "24 seeds of the design 3-100 times less than the half-widths imply. For intervals from the "
+    "design's own spread, set `replicates` in [sobol] (16 or more).")
 
 
 def _indices_note(study):
@@ -188,7 +188,9 @@ def _indices_note(study):
         return (f"Each index is the mean of its estimates on {s['replicates']} independently "
                 f"scrambled designs of {s['N']:,} base points, and `conf` the half-width of its "
                 f"{s['conf_level']:.0%} Student-t interval over them (t with "
-                f"{s['replicates'] - 1} degrees of freedom): the designs' real spread.")
+                f"{s['replicates'] - 1} degrees of freedom): the designs' real spread. With "
+                "fewer than about 16 replicates the interval is itself rough, and too narrow "
+                "where a few scrambles are far off (README).")
     return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} bootstrap interval "
             f"({s['num_resamples']} resamples of the base points). {SOBOL_CONF_NOTE}")
 
