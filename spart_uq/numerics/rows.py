@@ -1,10 +1,12 @@
 """Rows, state and the drag law in the solver's terms, shared by every phase.
 
-A phase (:mod:`.coast`, :mod:`.spin_down`, :mod:`.burn`, :mod:`.thrust`)
-takes a :class:`Rows` of parameters (one entry per trajectory) and a
-:class:`State`, and returns the state at its end.  Step counts are functions
-of each row alone (never of the other rows of a block): :func:`step_groups`
-runs each group of rows that share one.
+The phases (:mod:`.coast`, :mod:`.spin_down`, :mod:`.burn`, :mod:`.thrust`)
+take a :class:`Rows` of parameters (one entry per trajectory) and a
+:class:`State` where they start, and return where they end.  Here also: the
+status messages of rows without a depth (NO_STOP, NEG_THRUST), the drag and
+spin rules of each law, and the spin rate of Eqs. (2)-(4).  Step counts are
+functions of each row alone (never of the other rows of a block):
+:func:`step_groups` groups the rows that share one.
 """
 from __future__ import annotations
 
