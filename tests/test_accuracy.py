@@ -11,10 +11,8 @@ import pandas as pd
 import pytest
 
 from spart_uq import simulate
-from spart_uq.numerics.reference import reference_mission
 
-DEPTHS = ["L_in", "L_vopt", "L_ps", "L_v0", "L_tot", "T_ps"]
-
+from _reference_check import check
 
 def random_points(seed, n):
     rng = np.random.default_rng(seed)
@@ -26,16 +24,6 @@ def random_points(seed, n):
         k_rot=rng.uniform(0, 0.05, n), R=rng.uniform(4e4, 8e4, n)))
     p["M_ch"] = p.M0 * rng.uniform(0.02, 0.5, n) * rng.choice([0, 1, 1, 1], n)
     return p
-
-
-def check(points, spin, engine, **kw):
-    out = simulate(points, spin=spin, engine=engine, **kw)
-    for i in range(len(points)):
-        ref = reference_mission(points.iloc[i].to_dict(), V_opt=out.V_opt.iloc[i], spin=spin,
-                                engine=engine, gravity=kw.get("gravity", True))
-        assert out.status.iloc[i] == "ok"
-        for k in DEPTHS:
-            assert out[k].iloc[i] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), (i, k)
 
 
 @pytest.mark.parametrize("engine", ["matched", "constant_thrust"])

@@ -13,19 +13,7 @@ import pytest
 from spart_uq import simulate
 from spart_uq.numerics.reference import reference_mission
 
-DEPTHS = ["L_in", "L_vopt", "L_ps", "L_v0", "L_tot", "T_ps"]
-
-
-def check(points, spin, engine, gravity=True):
-    out = simulate(points, spin=spin, engine=engine, gravity=gravity)
-    for i in range(len(points)):
-        ref = reference_mission(points.iloc[i].to_dict(), V_opt=out.V_opt.iloc[i], spin=spin,
-                                engine=engine, gravity=gravity, rtol=1e-11)
-        assert out.status.iloc[i] == "ok"
-        for k in DEPTHS:
-            assert out[k].iloc[i] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), (i, k)
-    return out
-
+from _reference_check import check
 
 def test_matched_burn_spin_down_in_strengthening_soil():
     # Dynamic spin falling during a matched burn, alpha = 0.023 /m: alpha x grows
