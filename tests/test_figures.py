@@ -184,7 +184,7 @@ def test_convergence_log2_axis(convergence):
 
 def test_gain_vs_inputs_hexbin_for_many_rows():
     rng = np.random.default_rng(0)
-    n = figures._HEXBIN_ROWS + 1
+    n = figures.spread._HEXBIN_ROWS + 1
     frame = pd.DataFrame({"a": rng.random(n), "b": rng.random(n), "G": rng.random(n)})
     ax = figures.plot_gain_vs_inputs(frame, "a", "b")
     assert type(ax.collections[0]).__name__ == "PolyCollection"
