@@ -16,7 +16,8 @@ from spart_uq.numerics.rows import Law, Rows, State
 from spart_uq.numerics.reference import reference_mission
 
 CASES = [dict(M0=612.0, V_ent=260.3, theta_deg=90.0), dict(M0=200.0, V_ent=480.0, theta_deg=40.0),
-         dict(M0=50.0, V_ent=30.0, theta_deg=90.0, F0=1e4, B=20.0)]
+         dict(M0=50.0, V_ent=30.0, theta_deg=90.0, F0=1e4, B=20.0),
+         dict(M0=612.0, V_ent=260.3, theta_deg=90.0, B=1e-12)]  # B V^2 / F0' ~ 3e-12
 
 
 def poncelet(M, V, F0, B, gs):

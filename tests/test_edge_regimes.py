@@ -177,3 +177,19 @@ def test_fixed_thrust_stall_in_a_long_burn():
         'M_ch': [217.62788, 371.46459]})
     check(p.iloc[[0]], "none", "constant_thrust", gravity=False)
     check(p.iloc[[1]], "routh", "constant_thrust", gravity=False)
+
+
+@pytest.mark.parametrize("engine", ["matched", "constant_thrust"])
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+def test_negligible_dynamic_drag(spin, engine):
+    # B V^2 << F0 (B = 1e-10 and 1e-22 N s^2/m^2): the coasting antiderivative
+    # is huge (M/(2B) ln F0 ~ 1e26 m), and its difference at two speeds lost
+    # every digit: 1e-5 off at 1e-10 with M_ch = 0, and L_tot = 0 m, or -179 m,
+    # with status 'ok' below 1e-14 (helper-12's audit).  The depth is now the
+    # log1p / arctan2 form of the difference (between()).  Fast paths (entry
+    # above a fixed V_opt of 50 m/s) and general ones (V_opt = sqrt(F0/B) far
+    # above entry, so the engine climbs), with and without an engine.
+    rows = [{"B": B, "M0": 533.0, "M_ch": m_ch, "V_ent": V}
+            for B in (1e-10, 1e-22) for m_ch in (0.0, 18.0) for V in (280.2, 30.0)]
+    check(pd.DataFrame(rows), spin, engine, v_opt=50.0)
+    check(pd.DataFrame(rows[:4]), spin, engine)

@@ -96,6 +96,12 @@ class PonceletAntiderivative:
     def at_zero(self):
         return self.M / (2.0 * self.B) * np.log(self.F0p)
 
+    def between(self, V_hi, V_lo):
+        """G(V_hi) - G(V_lo) = M/(2B) log1p(B (V_hi^2 - V_lo^2) / (F0' + B V_lo^2)),
+        which keeps its digits where B V^2 << F0' (the difference of G would not)."""
+        lo = self.B * V_lo * V_lo + self.F0p
+        return self.M / (2.0 * self.B) * np.log1p(self.B * (V_hi - V_lo) * (V_hi + V_lo) / lo)
+
 
 def coast_closed(law, P, M, omega, v_hi, v_lo):
     """Depth [m] of a coast from v_hi down to v_lo at fixed mass and spin, alpha = 0.
@@ -103,7 +109,7 @@ def coast_closed(law, P, M, omega, v_hi, v_lo):
     Returns (depth, ok); see :func:`closed_antiderivative`.
     """
     G, ok = closed_antiderivative(law, P, M, omega, np.maximum(v_hi, v_lo))
-    return G(v_hi) - G(v_lo), ok
+    return G.between(v_hi, v_lo), ok
 
 
 def coast_rk(law, P, M, st, v_lo, omega_fn, n=N_COAST):

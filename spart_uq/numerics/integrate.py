@@ -251,6 +251,53 @@ class RationalAntiderivative:
         pole += tail
         return pole
 
+    def between(self, V_hi, V_lo):
+        """G(V_hi) - G(V_lo), free of the cancellation of a difference of two values.
+
+        Each logarithm of the difference is ``log1p`` of a ratio's excess
+        over 1 (V_hi - V_lo factored out), and the arctangents' difference is
+        ``arctan2(x_hi - x_lo, 1 + x_hi x_lo)``, x = (V + s/2)/w, which is
+        exact on every branch.  Where the drag's dynamic term is tiny (B V^2
+        << F0) the quadratic's roots are far out and G itself is huge, so
+        G(V_hi) - G(V_lo) would lose every digit (B = 1e-10 N s^2/m^2: 1e-5
+        relative); this keeps the depth to rounding.  Same interval rule as
+        G: no root of the cubic in [V_lo, V_hi]; where there is one (a row the
+        soil cannot stop, flagged by ``ok``), the logarithms are of absolute
+        values, as in G, so the result is finite (and meaningless).
+        """
+        d = V_hi - V_lo
+        pole = V_lo - self.r
+        np.divide(d, pole, out=pole)
+        np.log1p(_abs_excess(pole), out=pole)
+        pole *= self.A3
+        if self.any_pole_free:
+            pole = np.where(self.pole_free, 0.0, pole)
+        quad = V_lo + self.s                       # Q(V_lo) = V_lo^2 + s V_lo + q
+        quad *= V_lo
+        quad += self.q
+        step = (V_hi + V_lo) + self.s
+        step *= d                                  # Q(V_hi) - Q(V_lo)
+        np.divide(step, quad, out=quad)
+        np.log1p(_abs_excess(quad), out=quad)
+        quad *= self.C3
+        x_lo = V_lo + self.h
+        x_lo *= self.inv_w
+        x_hi = V_hi + self.h
+        x_hi *= self.inv_w
+        step = np.multiply(d, self.inv_w, out=step)
+        x_hi *= x_lo
+        x_hi += 1.0
+        tail = np.arctan2(step, x_hi, out=step)
+        tail *= self.K
+        if self.any_real:  # real roots: the logarithmic form, as in __call__
+            u_hi, u_lo = V_hi + self.h, V_lo + self.h
+            log_tail = 0.5 * self.K * np.log(np.abs((u_hi - self.w) * (u_lo + self.w)
+                                                    / ((u_hi + self.w) * (u_lo - self.w))))
+            tail = np.where(self.real, log_tail, tail)
+        pole += quad
+        pole += tail
+        return pole
+
     def at_zero(self):
         """G(0), with the terms that vanish at V = 0 left out."""
         tail = self.K * np.arctan(self.h * self.inv_w)
@@ -261,6 +308,15 @@ class RationalAntiderivative:
         if self.any_pole_free:
             pole = np.where(self.pole_free, 0.0, pole)
         return pole + self.C3 * np.log(np.abs(self.q)) + tail
+
+
+def _abs_excess(z):
+    """z', with 1 + z' = |1 + z|: log1p(z') is log|1 + z|, finite where the ratio
+    1 + z is negative (an interval holding a root).  ``z`` itself when no row is."""
+    neg = z < -1.0
+    if neg.any():
+        z = np.where(neg, -2.0 - z, z)
+    return z
 
 
 def rational_antiderivative(n2, n1, n0, c3, r, s, q):

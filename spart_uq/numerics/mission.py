@@ -88,12 +88,12 @@ def _solve_closed(law, engine, P):
     M = np.stack((P.M0, P.M0 - P.M_ch))
     top = np.stack((P.V_ent, P.V_opt))      # where the coast at each mass starts
     G, ok = closed_antiderivative(law, P, M, omega, top)
-    g_top, g_zero = G(top), G.at_zero()
-    L_in = g_top[0] - g_zero[0]
-    L_vopt = on(g_top[0] - G.part(0)(P.V_opt), L_in)
+    to_rest = G.between(top, 0.0)           # L_in at M0; L_v0 at M0 - M_ch
+    L_in = to_rest[0]
+    L_vopt = on(G.part(0).between(P.V_ent, P.V_opt), L_in)
     L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
     L_ps, T_ps = on(L_ps, 0.0), on(T_ps, 0.0)
-    L_v0 = on(g_top[1] - g_zero[1], 0.0)
+    L_v0 = on(to_rest[1], 0.0)
     status = np.zeros(P.F0.shape, np.int8)
     if not (ok.all() and ok_b.all()):
         status[engine_on & ~ok_b] = STATUS.index(NEG_THRUST)
