@@ -100,3 +100,19 @@ def test_grouped_intervals_leave_out_runs_without_a_value():
     for k in ("mean", "q05", "q50", "q95", "P(G<0)"):
         width = grouped.loc[k, "high"] - grouped.loc[k, "low"]
         assert width == pytest.approx(plain.loc[k, "high"] - plain.loc[k, "low"], rel=0.1), k
+
+
+def test_probability_intervals_end_exactly_at_0_and_1():
+    # No G in 8-10 % and none below 0: the Wilson interval starts at 0 exactly
+    # (centre - half left 1.4e-20 for 12,000 runs); all below 0: it ends at 1.
+    v = np.random.default_rng(4).uniform(0.2, 0.3, 12_000)
+    s = table(summarize(v, output="G"))
+    for stat in ("P(8%<=G<=10%)", "P(G<0)"):
+        assert s.loc[stat, "value"] == 0.0 and s.loc[stat, "low"] == 0.0
+        assert 0.0 < s.loc[stat, "high"] < 5e-4     # about 3.84 / n
+    s = table(summarize(-v, output="G"))
+    assert s.loc["P(G<0)", "high"] == 1.0 and 1 - 5e-4 < s.loc["P(G<0)", "low"] < 1.0
+    # away from the ends: Wilson's interval of 50 hits in 100 is 0.4038-0.5962
+    s = table(summarize(np.r_[np.full(50, -1.0), np.full(50, 1.0)], output="G"))
+    assert (s.loc["P(G<0)", "low"], s.loc["P(G<0)", "high"]) == pytest.approx((0.4038, 0.5962),
+                                                                               abs=1e-4)

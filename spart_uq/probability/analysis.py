@@ -255,7 +255,13 @@ def _asymptotic(v, qs, z, point):
 
 
 def _wilson(p, n, z):
-    """Wilson's interval of a proportion p observed on n independent draws."""
+    """Wilson's interval of a proportion p observed on n independent draws.
+
+    Its end at 0 (p = 0) or 1 (p = 1) is exact: centre - half would leave
+    rounding there (1e-20 for no hit in 12,000).
+    """
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
+    lo = 0.0 if p <= 0 else max(centre - half, 0.0)
+    hi = 1.0 if p >= 1 else min(centre + half, 1.0)
+    return lo, hi
