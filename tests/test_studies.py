@@ -513,7 +513,7 @@ def normal_F0(sd):
 
 #: id -> (replacements on BASE, text appended, words the message must contain)
 BAD = {
-    "unknown top-level key": ([], "[bogus]\nx = 1\n", ["bogus", "unknown key"]),
+    "unknown section": ([], "[bogus]\nx = 1\n", ["bogus", "unknown section"]),
     "unknown key in [sobol]": ([("N = 64", "N = 64\nsamples = 3")], "", ["sobol.samples"]),
     "unknown key in [model]": ([('spin = "constant"', 'spin = "constant"\ncolour = 1')], "",
                                ["model.colour"]),
@@ -638,3 +638,15 @@ def test_cli_refuses_a_bad_study_before_touching_the_folder(tmp_path, capsys, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("spart-uq: error: ") and str(bad) in err
     assert snapshot(old_dir) == before
+
+
+def test_md_table_blank_missing_cells_and_integral_counts():
+    # parameter_2 is None on S1/ST rows (SALib's to_df): a blank cell, as NaN is,
+    # not "None"; counts held as floats print whole, not as 1.2e+04.
+    from spart_uq.studies.report import md_table
+    df = pd.DataFrame({"parameter_2": [None, "B"], "value": [12000.0, 0.012344],
+                       "conf": [np.nan, 1.5e-7]})
+    lines = md_table(df).splitlines()
+    assert lines[0] == "| parameter_2 | value | conf |"
+    assert lines[2] == "|  | 12000 |  |"
+    assert lines[3] == "| B | 0.01234 | 1.5e-07 |"

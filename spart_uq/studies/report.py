@@ -21,10 +21,20 @@ PACKAGES = ("spart_uq", "numpy", "scipy", "SALib", "pandas", "seaborn", "joblib"
 
 
 def md_table(df, floatfmt="{:.4g}"):
-    """A pandas DataFrame as a GitHub markdown table."""
+    """A pandas DataFrame as a GitHub markdown table.
+
+    Missing values (NaN, None) are blank cells; whole numbers held as floats
+    (counts such as n_runs) print as integers, not as 1.2e+04.
+    """
     def cell(v):
+        if v is None or v is pd.NA:
+            return ""
         if isinstance(v, (float, np.floating)):
-            return "" if np.isnan(v) else floatfmt.format(v)
+            if np.isnan(v):
+                return ""
+            if v.is_integer() and abs(v) < 1e15:
+                return str(int(v))
+            return floatfmt.format(v)
         return str(v)
     head = "| " + " | ".join(map(str, df.columns)) + " |"
     rule = "|" + "|".join("---" for _ in df.columns) + "|"
