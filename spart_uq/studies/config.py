@@ -321,10 +321,12 @@ def _variants(raw, mdl, gain):
 # -- small checkers -----------------------------------------------------------
 
 def _keys(t, allowed, where):
+    """Raise for a key of ``t`` not in ``allowed``; at the top level (``where``
+    empty) the keys are the file's sections."""
     for k in t:
         if k not in allowed:
-            at = f"{where}.{k}" if where else k
-            raise ValueError(f"{at}: unknown key; allowed: {', '.join(sorted(allowed))}")
+            at, kind = (f"{where}.{k}", "key") if where else (k, "section")
+            raise ValueError(f"{at}: unknown {kind}; allowed: {', '.join(sorted(allowed))}")
 
 
 def _table(raw, key, where=""):
