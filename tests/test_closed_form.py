@@ -71,3 +71,31 @@ def test_no_stop_when_weight_exceeds_static_drag():
     assert list(out.status) == ["ok", out.status[1]]
     assert out.status[1].startswith("no stop")
     assert np.isnan(out.L_tot[1]) and np.isfinite(out.L_tot[0])
+
+
+@pytest.mark.parametrize("r, s, q", [(-600.0, 0.3, 2500.0),    # the SPART's: complex pair
+                                     (-3.0, -10.0, 9.0),        # real pair, at 1 and 9
+                                     (0.0, 1.0, 5.0)])          # root at 0, shared below
+def test_between_is_the_difference_of_the_antiderivative(r, s, q):
+    # Where G(V) is of modest size the plain difference is exact to rounding, so
+    # between() (log1p / arctan2 forms) must agree with it on every branch:
+    # complex and real roots of the quadratic factor, and a numerator sharing
+    # the root (A = 0: the Delta = 0 case) with an interval starting at it.
+    from spart_uq.numerics.integrate import rational_antiderivative
+    V_lo = np.array([10.0, 12.5, 0.0 if r == 0.0 else 10.0])
+    V_hi = np.array([20.0, 40.0, 30.0])
+    n2, n1 = 2.0, 3.0
+    n0 = 0.0 if r == 0.0 else -1.5
+    G = rational_antiderivative(n2, n1, n0, 0.7, np.full(3, r), np.full(3, s), np.full(3, q))
+    with np.errstate(divide="ignore", invalid="ignore"):  # log 0 at the shared root
+        plain = G(V_hi) - G(V_lo)
+        got = G.between(V_hi, V_lo)
+    assert np.all(np.isfinite(plain[V_lo > 0])) and np.all(np.isfinite(got))
+    ok = V_lo > 0
+    assert got[ok] == pytest.approx(plain[ok], rel=1e-12)
+    # and against quadrature of the integrand N(V) / (c3 (V - r)(V^2 + sV + q))
+    from scipy.integrate import quad
+    for i in range(3):
+        f = lambda V: (n2 * V * V + n1 * V + n0) / (0.7 * (V - r) * (V * V + s * V + q))  # noqa: E731
+        assert got[i] == pytest.approx(quad(f, V_lo[i], V_hi[i], epsabs=0, epsrel=1e-13)[0],
+                                       rel=1e-10)

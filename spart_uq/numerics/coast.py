@@ -58,7 +58,8 @@ def closed_antiderivative(law, P, M, omega, v_max):
     Spin 'none' (Poncelet): G = M/(2B) ln(F0' + B V^2), F0' = F0 - M g sin(theta).
     Otherwise dx/dV = M V (pV + c) / Q(V) with the cubic
     Q = (F0 + BV^2)(V + Delta) - M g sin(theta) (pV + c), integrated by partial
-    fractions.  The depth from v_hi down to v_lo is G(v_hi) - G(v_lo).  M and
+    fractions.  The depth from v_hi down to v_lo is G(v_hi) - G(v_lo), taken
+    as ``G.between(v_hi, v_lo)`` (no cancellation).  M and
     v_max may carry a leading axis (several masses per row), P's arrays
     broadcast against it.
 
@@ -92,9 +93,6 @@ class PonceletAntiderivative:
 
     def __call__(self, V):
         return self.M / (2.0 * self.B) * np.log(self.F0p + self.B * V * V)
-
-    def at_zero(self):
-        return self.M / (2.0 * self.B) * np.log(self.F0p)
 
     def between(self, V_hi, V_lo):
         """G(V_hi) - G(V_lo) = M/(2B) log1p(B (V_hi^2 - V_lo^2) / (F0' + B V_lo^2)),

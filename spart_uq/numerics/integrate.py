@@ -298,17 +298,6 @@ class RationalAntiderivative:
         pole += tail
         return pole
 
-    def at_zero(self):
-        """G(0), with the terms that vanish at V = 0 left out."""
-        tail = self.K * np.arctan(self.h * self.inv_w)
-        if self.any_real:
-            tail = np.where(self.real, 0.5 * self.K * np.log(np.abs((self.h - self.w)
-                                                                   / (self.h + self.w))), tail)
-        pole = self.A3 * np.log(np.abs(self.r))
-        if self.any_pole_free:
-            pole = np.where(self.pole_free, 0.0, pole)
-        return pole + self.C3 * np.log(np.abs(self.q)) + tail
-
 
 def _abs_excess(z):
     """z', with 1 + z' = |1 + z|: log1p(z') is log|1 + z|, finite where the ratio
