@@ -247,3 +247,16 @@ def test_save_figure_writes_png(tmp_path, data):
     with Image.open(path) as image:
         assert image.format == "PNG"
         assert image.size[0] > 0 and image.size[1] > 0
+
+
+def test_gain_vs_inputs_draws_repeated_points_once_with_their_mean_gain():
+    # Three scenarios on the same input points (helper-12): drawn one over
+    # another only the last scenario's G showed, under a colour bar spanning all.
+    rng = np.random.default_rng(1)
+    pts = pd.DataFrame({"a": rng.random(50), "b": rng.random(50)})
+    frame = pd.concat([pts.assign(G=g + 0.01 * pts.a) for g in (0.0, 0.03, 0.09)],
+                      ignore_index=True)
+    ax = figures.plot_gain_vs_inputs(frame, "a", "b")
+    assert len(ax.collections[0].get_offsets()) == 50
+    mean = 100 * (0.04 + 0.01 * pts.a)
+    assert ax.figure.axes[1].get_ylim() == pytest.approx((mean.min(), mean.max()))

@@ -258,7 +258,8 @@ def _uq_sections(result, figs):
     top = _top_two(result)
     if s.needs_gain and sample is not None and top:
         figs.add("gain_vs_inputs.png", f"Spin gain against its two most influential inputs, "
-                 f"{top[0]} and {top[1]}{of}.", fg.plot_gain_vs_inputs, sample, top[0], top[1])
+                 f"{top[0]} and {top[1]}{_sample_note(result, averaged=True)}.",
+                 fg.plot_gain_vs_inputs, sample, top[0], top[1])
     if "band" in tables:
         b = tables["band"]
         paper = _paper_points(sorted({sc["row"] for sc in s.scenarios if sc.get("row")}))
@@ -281,8 +282,11 @@ def _pooled(study):
     return f"the {len(scen)} scenarios{named}"
 
 
-def _sample_note(result):
-    """What the figures drawn from result.sample cover, when it is not every run."""
+def _sample_note(result, averaged=False):
+    """What the figures drawn from result.sample cover, when it is not every run.
+
+    ``averaged``: the figure draws each input point once, with G averaged over
+    the scenarios (:func:`~.figures.plot_gain_vs_inputs`)."""
     sample, summary, parts = result.sample, result.tables.get("summary"), []
     n = summary[summary.statistic == "n_runs"].value if summary is not None else ()
     n_runs = int(n.iloc[0]) if len(n) else None
@@ -290,7 +294,8 @@ def _sample_note(result):
         parts.append(f"the first {len(sample):,} of the {n_runs:,} runs")
     pooled = _pooled(result.study)
     if pooled:
-        parts.append(f"pooled over {pooled}")
+        parts.append(f"G at each input point averaged over {pooled}" if averaged
+                     else f"pooled over {pooled}")
     if result.study.method == "morris":
         parts.append(f"the points of the Morris design, on a {result.study.settings['levels']}"
                      "-level grid: not a sample of the inputs' distribution")

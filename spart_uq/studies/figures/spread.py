@@ -92,7 +92,10 @@ def plot_gain_vs_inputs(samples, x, y, ax=None):
     ----------
     samples : pandas.DataFrame
         Columns ``x``, ``y`` (input values, units in :data:`UNITS`) and ``G`` [-].
-        Rows with a NaN in any of the three are dropped.
+        Rows with a NaN in any of the three are dropped.  Points that repeat
+        (the same inputs under several scenarios, or a Morris grid) are drawn
+        once, coloured by their mean G: drawn one over another, only the last
+        would show.
     x, y : str
         Names of the two input columns.
     ax : matplotlib.axes.Axes, optional
@@ -110,6 +113,8 @@ def plot_gain_vs_inputs(samples, x, y, ax=None):
     data = data[np.isfinite(data).all(axis=1)]
     if data.empty:
         raise ValueError(f"samples has no row with finite {x!r}, {y!r} and 'G'")
+    if data.duplicated([x, y]).any():
+        data = data.groupby([x, y], as_index=False, sort=False)["G"].mean()
     gain = 100 * data["G"].to_numpy()
     lo, hi = gain.min(), gain.max()
     if lo == hi:  # one colour; widen so the colorbar has a range
