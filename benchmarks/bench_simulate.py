@@ -31,6 +31,12 @@ anyway, so this only removes noise from BLAS thread pools.
 Targets: >= 2e6 missions/s (constant), >= 3e5 (dynamic), >= 10 000 x the loop.
 
 Usage: python benchmarks/bench_simulate.py [--n 1000000] [--ref-n 200] [--quick]
+                                           [--engine matched|constant_thrust]
+
+--engine constant_thrust times the fixed-thrust mode instead (R = 50.3 kN
+nominal; ignition at V_opt, speed free, integrated by RK4 in time with event
+location): far slower than the matched mode's closed forms, and not what the
+targets are for.
 """
 import os
 
@@ -85,42 +91,42 @@ def pin_to_one_core():
         return f"not pinned ({exc.__class__.__name__})"
 
 
-def time_simulate(p, spin, repeat):
+def time_simulate(p, spin, repeat, engine="matched"):
     """Best and median wall time [s] of simulate(p) over ``repeat`` runs, and the result."""
     times, out = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        out = simulate(p, spin=spin, engine="matched")
+        out = simulate(p, spin=spin, engine=engine)
         times.append(time.perf_counter() - t0)
     return min(times), float(np.median(times)), out
 
 
-def time_reference(p, v_opt, spin, m, rtol, method="DOP853"):
+def time_reference(p, v_opt, spin, m, rtol, method="DOP853", engine="matched"):
     """Wall time [s] of a Python loop of reference_mission over the first m rows."""
     t0 = time.perf_counter()
     for i in range(m):
-        reference_mission(row(p, i), V_opt=float(v_opt[i]), spin=spin, engine="matched",
+        reference_mission(row(p, i), V_opt=float(v_opt[i]), spin=spin, engine=engine,
                           rtol=rtol, method=method)
     return time.perf_counter() - t0
 
 
-def max_rel_dev(p, out, spin, m):
+def max_rel_dev(p, out, spin, m, engine="matched"):
     """Max |L_tot - L_tot_ref| / L_tot_ref over the first m rows, reference at rtol 1e-11."""
     dev = 0.0
     for i in range(m):
         ref = reference_mission(row(p, i), V_opt=float(out.V_opt.iloc[i]), spin=spin,
-                                engine="matched", rtol=1e-11)
+                                engine=engine, rtol=1e-11)
         dev = max(dev, abs(out.L_tot.iloc[i] - ref["L_tot"]) / abs(ref["L_tot"]))
     return dev
 
 
-def peak_memory(n, spin):
+def peak_memory(n, spin, engine="matched"):
     """tracemalloc peak [bytes] of one simulate call on n rows (inputs excluded)."""
     p = sample(n)
     tracemalloc.start()
     tracemalloc.reset_peak()
     base = tracemalloc.get_traced_memory()[0]
-    out = simulate(p, spin=spin, engine="matched")
+    out = simulate(p, spin=spin, engine=engine)
     peak = tracemalloc.get_traced_memory()[1] - base
     tracemalloc.stop()
     del out
@@ -137,8 +143,11 @@ def main(argv=None):
     ap.add_argument("--ref-n", type=int, default=200, help="rows of the solve_ivp loop")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs of simulate (best kept)")
     ap.add_argument("--quick", action="store_true", help="smoke run: n = 20000, ref-n = 20")
+    ap.add_argument("--engine", choices=("matched", "constant_thrust"), default="matched",
+                    help="engine mode of every timed call (the targets are for matched, "
+                         "the default)")
     args = ap.parse_args(argv)
-    n, ref_n, n_acc = args.n, args.ref_n, 20
+    n, ref_n, n_acc, engine = args.n, args.ref_n, 20, args.engine
     if args.quick:
         n, ref_n, n_acc, args.repeat = 20_000, 20, 5, 1
     ref_n = min(ref_n, n)
@@ -150,17 +159,17 @@ def main(argv=None):
           "OMP/OPENBLAS/MKL threads = 1")
     print("note: numpy's elementwise ufuncs are single-threaded, so this is one core's speed")
     print("inputs: " + ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in RANGES.items())
-          + " (M_ch as a share of M0); engine matched, v_opt poncelet, gravity on")
+          + f" (M_ch as a share of M0); engine {engine}, v_opt poncelet, gravity on")
     print()
 
     p = sample(n)
     simulate(sample(64), spin="dynamic")  # warm-up: imports, first-call costs
     for spin in SPINS:
-        best, med, out = time_simulate(p, spin, args.repeat)
+        best, med, out = time_simulate(p, spin, args.repeat, engine)
         rate = n / best
         n_ok = int((out.status == "ok").sum())
-        dev = max_rel_dev(p, out, spin, min(n_acc, n))
-        print(f"spin={spin!r}, engine='matched'")
+        dev = max_rel_dev(p, out, spin, min(n_acc, n), engine)
+        print(f"spin={spin!r}, engine={engine!r}")
         print(f"  vectorised : {rate:12,.0f} missions/s  (best {best:.3f} s, median {med:.3f} s "
               f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {TARGETS[spin]:.0e}: "
               f"{verdict(rate, TARGETS[spin])}")
@@ -169,7 +178,8 @@ def main(argv=None):
         # Each loop is timed as often as simulate and its best run kept: the same
         # statistic on both sides of the ratio.
         for method in ("DOP853", "RK45"):
-            t_ref = min(time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6, method)
+            t_ref = min(time_reference(p, out.V_opt.to_numpy(), spin, ref_n, 1e-6, method,
+                                       engine)
                         for _ in range(args.repeat))
             ref_rate = ref_n / t_ref
             ratio = rate / ref_rate
@@ -184,7 +194,7 @@ def main(argv=None):
           "of one chunk are a fixed cost on top of the output):")
     for spin in SPINS:
         sizes = (n // 4, n)
-        peaks = [peak_memory(m, spin) for m in sizes]
+        peaks = [peak_memory(m, spin, engine) for m in sizes]
         line = ", ".join(f"n = {m:,}: {pk / 2**20:8.1f} MiB ({pk / m:5.1f} B/row)"
                          for m, pk in zip(sizes, peaks))
         marginal = (peaks[1] - peaks[0]) / (sizes[1] - sizes[0])

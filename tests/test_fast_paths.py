@@ -169,3 +169,22 @@ def test_dynamic_missions_on_both_paths_match_reference():
         assert out.status.iloc[i] == "ok"
         for k in DEPTHS:
             assert out[k].iloc[i] == pytest.approx(ref[k], rel=1e-6, abs=1e-9), (i, k)
+
+
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+def test_no_propellant_takes_the_same_path_under_either_engine(spin):
+    # M_ch = 0: the engine never fires, so constant_thrust's mission is matched's
+    # coast, taken by the same closed forms (it went through the fixed-thrust RK4
+    # machinery, 7x slower for dynamic spin); rows with propellant are unaffected.
+    rng = np.random.default_rng(5)
+    n = 400
+    p = pd.DataFrame({"V_ent": rng.uniform(60, 480, n), "M0": rng.uniform(180, 600, n),
+                      "omega0": rng.uniform(250, 450, n), "F0": rng.uniform(22e3, 33e3, n)})
+    p["M_ch"] = np.where(np.arange(n) % 2 == 0, 0.0, 0.1 * p.M0)
+    a = simulate(p, spin=spin, engine="matched")
+    c = simulate(p, spin=spin, engine="constant_thrust")
+    dry = p.M_ch.to_numpy() == 0
+    assert a[dry].equals(c[dry])
+    assert (c.T_ps[~dry] > 0).all() and not np.allclose(a.L_ps[~dry], c.L_ps[~dry])
+    alone = simulate(p[~dry], spin=spin, engine="constant_thrust").reset_index(drop=True)
+    assert alone.equals(c[~dry].reset_index(drop=True))

@@ -58,9 +58,9 @@ def solve(law, engine, P):
     """
     fast = (P.alpha == 0) & (P.V_ent >= P.V_opt)
     closed = _solve_closed
-    if engine != "matched":
-        fast[:] = False
-    elif law.spin == "routh":
+    if engine != "matched":  # without propellant the engine never fires: matched's coasts
+        fast &= P.M_ch == 0
+    if law.spin == "routh":
         fast &= np.isnan(P.I)
     elif law.spin == "dynamic":
         fast &= spin_cannot_rise_in_burn(P)
