@@ -248,10 +248,37 @@ def test_edited_study_file_is_refused_as_an_earlier_version(mc_reference, tmp_pa
     folder = tmp_path / "copy"
     shutil.copytree(mc_reference.out_dir, folder)
     edited = tmp_path / "edited.toml"
-    edited.write_text(MC.read_text(encoding="utf-8") + "\n# a comment\n", encoding="utf-8")
-    assert main(["run", str(edited), "--out", str(folder), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert f"an earlier version of {edited}" in err and "--fresh" in err, err
+    text = MC.read_text(encoding="utf-8")
+    for old, new in (("high = 33000.0", "high = 33000.5"),      # an input's range
+                     ("seed = 20240611", "seed = 20240612"),    # the seed
+                     ("N = 20000", "N = 20001"),                # the design
+                     ("row = 2", "row = 3"),                    # the scenario
+                     ('outputs = ["L_tot", "G"]', 'outputs = ["L_tot"]')):  # no twin
+        edited.write_text(text.replace(old, new), encoding="utf-8")
+        assert main(["run", str(edited), "--out", str(folder), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "--fresh" in err, (new, err)
+        if "seed" not in new:
+            assert f"an earlier version of {edited}" in err, (new, err)
+    assert (folder / "study.toml").read_text(encoding="utf-8") == text  # the refused keep theirs
+
+
+def test_edit_that_leaves_the_runs_alone_reuses_them(mc_reference, tmp_path):
+    # Comments, the description, analysis settings and an output other than G do
+    # not change a single run (helper-12: each forced --fresh and a full rerun).
+    folder = tmp_path / "copy"
+    shutil.copytree(mc_reference.out_dir, folder)
+    edited = tmp_path / "edited.toml"
+    text = MC.read_text(encoding="utf-8").replace(
+        'outputs = ["L_tot", "G"]', 'outputs = ["L_tot", "G", "L_v0"]\ndescription = "edited"')
+    edited.write_text(text.replace('sampling = "random"', 'sampling = "random"\nconf_level = 0.9')
+                      + "\n# a comment\n", encoding="utf-8")
+    res = run(edited, folder, jobs=1)
+    stats = res.runs["base"]
+    assert stats.computed == [] and stats.reused == 4
+    assert (folder / "study.toml").read_text(encoding="utf-8") == edited.read_text(encoding="utf-8")
+    pd.testing.assert_frame_equal(samples(res), samples(mc_reference))
+    assert "L_v0" in set(res.tables["summary"].output)
 
 
 def test_report_says_what_the_figures_cover_and_what_a_rerun_did(tmp_path, monkeypatch):
@@ -373,3 +400,22 @@ def test_samples_assembly_that_cannot_write_names_the_file(chunk_folder):
                 assembler.ready(i)
     assert not (chunk_folder / "samples.parquet").exists()
     assert len(list((chunk_folder / "chunks").glob("chunk-*.parquet"))) == 4   # the chunks stay
+
+
+def test_edited_variant_is_refused_in_its_own_folder(tmp_path, capsys):
+    study = tmp_path / "v.toml"
+    text = (MC.read_text(encoding="utf-8").replace("N = 20000", "N = 2000")
+            .replace("chunk_rows = 5000", "chunk_rows = 1000")
+            + '\n[[variants]]\nname = "dyn"\nmodel.spin = "dynamic"\n')
+    study.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    run(study, out, jobs=1)
+    study.write_text(text.replace('model.spin = "dynamic"', 'model.spin = "routh"'),
+                     encoding="utf-8")
+    assert main(["run", str(study), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "variants/dyn" in err and "'routh'" in err and "--fresh" in err, err
+    study.write_text(text.replace('outputs = ["L_tot", "G"]', 'outputs = ["L_tot", "G", "T_ps"]'),
+                     encoding="utf-8")
+    res = run(study, out, jobs=1)
+    assert all(s.computed == [] and s.reused == 2 for s in res.runs.values())

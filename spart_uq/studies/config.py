@@ -18,6 +18,9 @@ from ..probability.distributions import Distribution, make_distribution
 from ..probability.gain import GAS_INPUTS, TWIN_DRAGS
 
 METHODS = ("table1", "sobol", "morris", "montecarlo")
+#: The settings of each method that change its design, and so its model runs.
+DESIGN_KEYS = {"table1": (), "sobol": ("N", "second_order", "replicates"),
+               "morris": ("trajectories", "levels"), "montecarlo": ("N", "sampling")}
 GAIN_OUTPUTS = ("G", "L_spin", "L_twin")
 ALLOWED_OUTPUTS = tuple(OUTPUTS) + GAIN_OUTPUTS
 ALL_INPUTS = INPUTS + GAS_INPUTS
@@ -74,10 +77,24 @@ class Study:
     def needs_gain(self):
         return self.test_model == "spart" and any(o in GAIN_OUTPUTS for o in self.outputs)
 
+    def run_spec(self):
+        """What the study's model runs depend on, as JSON data: method, seed,
+        inputs (distribution and exact parameters), scenarios, fixed values, the
+        base model and gain switches, whether the twin is run, and the design's
+        settings (:data:`DESIGN_KEYS`).  Not the name, description, comments,
+        the analysis settings (num_resamples, conf_level, convergence) or the
+        outputs beyond the twin: a file that differs from another only there
+        reuses its runs.  The variants are fingerprinted each on its own."""
+        return json.loads(json.dumps({
+            "method": self.method, "seed": self.seed, "test_model": self.test_model,
+            "needs_gain": self.needs_gain, "model": self.model, "gain": self.gain,
+            "scenarios": self.scenarios, "fixed": self.fixed,
+            "inputs": {k: [d.name, [float(v) for v in d.params]] for k, d in self.inputs.items()},
+            "design": {k: self.settings[k] for k in DESIGN_KEYS[self.method]}}, default=str))
+
     def fingerprint(self):
-        """SHA-256 of the study file's text (which holds the seed): what a resumed run
-        must match.  Any edit, even of a comment, makes it another study."""
-        return hashlib.sha256(self.source.encode()).hexdigest()
+        """SHA-256 of :meth:`run_spec`: what the chunks of a resumed run must match."""
+        return hashlib.sha256(json.dumps(self.run_spec(), sort_keys=True).encode()).hexdigest()
 
 
 def load_study(path):

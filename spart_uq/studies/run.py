@@ -134,8 +134,12 @@ def _claim_folder(study, out_dir, fresh):
     """Refuse a folder that holds another study's results, or with ``fresh`` clear them.
 
     A run keeps a copy of its study file in the folder (``study.toml``); a
-    folder whose copy differs from ``study`` belongs to another study (another
-    seed, method, or any edit).  Chunked studies are also checked chunk folder by
+    folder whose copy differs from ``study`` in what the runs depend on
+    (:meth:`~.config.Study.run_spec`: seed, method, inputs, design, scenarios,
+    model) belongs to another study.  A copy that differs only in comments,
+    description, outputs other than G, or analysis settings (num_resamples,
+    conf_level, convergence) is this study: its runs are reused and the
+    analysis, tables and report made anew.  Chunked studies are also checked chunk folder by
     chunk folder (:func:`~spart_uq.runner.run_chunks`); this check covers the
     deterministic table and the tables, figures and report around the chunks.
     """
@@ -153,12 +157,17 @@ def _claim_folder(study, out_dir, fresh):
                             "start over or another --out") from None
     if old is not None and old != study.source:
         try:
-            was = _describe(parse_study(old))
+            earlier = parse_study(old)
         except (StudyError, ValueError, TypeError):
-            was = "another study file"
+            earlier = None
+        if earlier is not None and earlier.fingerprint() == study.fingerprint():
+            return  # comments, description, analysis settings: the runs are reused
+        was = _describe(earlier) if earlier is not None else "another study file"
         now = _describe(study)
         what = (f"{was}, not of {study.path} ({now})" if was != now else
-                f"an earlier version of {study.path} (its study.toml differs from the file)")
+                f"an earlier version of {study.path}, whose inputs, design, scenarios or "
+                "model differ (an edit of comments, description, outputs or analysis "
+                "settings alone would reuse the runs)")
         raise StaleRunError(f"{out_dir} holds the results of {what}; use --fresh to start "
                             "over or another --out")
 
@@ -215,8 +224,9 @@ def _run_variant(study, name, mdl, gain, folder, result, opts):
     design = design_for(study)
     n_design = design.shape[0] if design is not None else study.settings["N"]
     ev = _evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows)
-    fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "seed": study.seed,
-                   "n_runs": ev.n_runs, "chunk_rows": ev.chunk_rows}
+    fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl,
+                   "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
+                   "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
     # samples.parquet is assembled in a thread while the chunks run (the chunks
     # in index order, each once it is on disk); pyarrow releases the GIL
