@@ -69,3 +69,14 @@ def test_bad_options(kw, field):
 def test_bad_gas_input_names_field():
     with pytest.raises(ValueError, match="nu"):
         spin_gain({**ROW2, "nu": 1.2}, thrust_loss=True)
+
+
+def test_gas_inputs_alone_give_one_row_each():
+    # nu the only array (a study whose only uncertain input is a gas one):
+    # the twin was one row against the spinning SPART's two, and pandas raised.
+    out = spin_gain({"nu": np.array([0.5, 0.585, 0.67])}, thrust_loss=True)
+    assert len(out) == 3 and out.L_twin.nunique() == 1
+    # a higher nu, a larger loss ratio (7) (1.16, 1.20, 1.26), a weaker motor
+    assert out.L_spin.is_monotonic_decreasing and out.L_spin.nunique() == 3
+    I_sp = model.NOMINAL["I_sp"] / model.thrust_loss_ratio(nu=0.67)
+    assert out.L_spin.iloc[2] == simulate({"I_sp": I_sp}).L_tot.iloc[0]

@@ -513,6 +513,13 @@ def normal_F0(sd):
 
 #: id -> (replacements on BASE, text appended, words the message must contain)
 BAD = {
+    "gas input without a gain output": (
+        [], '[inputs.nu]\ndist = "uniform"\nlow = 0.5\nhigh = 0.67\n',
+        ["inputs.nu", "thrust loss", "no spin-gain output"]),
+    "gas input without thrust_loss": (
+        [('outputs = ["L_tot"]', 'outputs = ["L_tot", "G"]')],
+        '[inputs.alpha_crit]\ndist = "uniform"\nlow = 0.1\nhigh = 0.15\n',
+        ["inputs.alpha_crit", "thrust_loss is false", "every variant"]),
     "unknown section": ([], "[bogus]\nx = 1\n", ["bogus", "unknown section"]),
     "unknown key in [sobol]": ([("N = 64", "N = 64\nsamples = 3")], "", ["sobol.samples"]),
     "unknown key in [model]": ([('spin = "constant"', 'spin = "constant"\ncolour = 1')], "",

@@ -52,9 +52,12 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     else:
         index = None
     gas = {k: inputs[k] for k in GAS_INPUTS if k in inputs}
+    # every row of the inputs, gas ones included (they may be the only arrays)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in inputs.values()))
     spin_in = {k: v for k, v in inputs.items() if k not in GAS_INPUTS}
-    twin_in = dict(spin_in, omega0=0.0, k_rot=0.0,
-                   V_ent=np.asarray(spin_in.get("V_ent", model.NOMINAL["V_ent"]), float) / (1 - s))
+    spin_in["V_ent"] = np.broadcast_to(
+        np.asarray(spin_in.get("V_ent", model.NOMINAL["V_ent"]), float), shape)
+    twin_in = dict(spin_in, omega0=0.0, k_rot=0.0, V_ent=spin_in["V_ent"] / (1 - s))
     if thrust_loss:
         ratio = model.thrust_loss_ratio(**gas)
         spin_in["I_sp"] = np.asarray(spin_in.get("I_sp", model.NOMINAL["I_sp"]), float) / ratio

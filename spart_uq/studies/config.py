@@ -155,6 +155,7 @@ def _build(raw, text, path):
     _keys(run, {"chunk_rows"}, "run")
     chunk_rows = _int(run, "chunk_rows", "run", 65536, lo=1)
     variants = _variants(raw.get("variants", []), mdl, gain)
+    _gas_inputs_act(inputs, outputs, variants)
     return Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
                  tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
                  text, path)
@@ -333,6 +334,28 @@ def _variants(raw, mdl, gain):
         g = _gain({**gain, **_table(v, "gain", where)}, f"{where}.gain")
         out.append((name, m, g))
     return tuple(out)
+
+
+def _gas_inputs_act(inputs, outputs, variants):
+    """Raise for an uncertain gas input (k_gas, nu, alpha_crit) that cannot act.
+
+    They enter only the thrust loss (7) of the spinning motor in the spin gain,
+    so they need an output of the gain (G, L_spin, L_twin) and thrust_loss in
+    the study or one of its variants; otherwise the study would report a zero
+    sensitivity to them, which reads as a finding.
+    """
+    gas = [k for k in inputs if k in GAS_INPUTS]
+    if not gas:
+        return
+    if not any(o in GAIN_OUTPUTS for o in outputs):
+        why = "the study has no spin-gain output (G, L_spin or L_twin)"
+    elif not any(g["thrust_loss"] for _, _, g in variants):
+        why = "thrust_loss is false in [gain] and in every variant"
+    else:
+        return
+    raise ValueError(f"inputs.{gas[0]}: {', '.join(GAS_INPUTS)} act only through the thrust "
+                     f"loss (7) of the spin gain, and {why}; set [gain] thrust_loss = true "
+                     "(or in a variant) or remove the input")
 
 
 # -- small checkers -----------------------------------------------------------
