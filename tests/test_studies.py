@@ -657,3 +657,24 @@ def test_md_table_blank_missing_cells_and_integral_counts():
     assert lines[0] == "| parameter_2 | value | conf |"
     assert lines[2] == "|  | 12000 |  |"
     assert lines[3] == "| B | 0.01234 | 1.5e-07 |"
+
+
+def test_constant_output_is_named_in_the_report_without_a_warning_flood(tmp_path):
+    # With constant spin, mu0 acts on nothing (it sets the friction arm, used by
+    # the dynamic and Routh laws): L_ps and L_tot are constant over the design,
+    # their indices 0 by SALib's rule.  That used to print the same RuntimeWarning
+    # for every convergence step and show "0 +- 0" without a word (helper-12).
+    study = tmp_path / "flat.toml"
+    study.write_text(BASE.replace('outputs = ["L_tot"]', 'outputs = ["L_ps", "L_tot"]')
+                     .replace(F0_BLOCK, F0_BLOCK + '\n\n[inputs.mu0]\ndist = "uniform"\n'
+                              'low = 0.15\nhigh = 0.25'), encoding="utf-8")
+    text = study.read_text(encoding="utf-8").replace("[inputs.F0]\n" + F0_BLOCK + "\n\n", "")
+    study.write_text(text, encoding="utf-8")
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)   # none may escape
+        res = run_study(study, out=tmp_path / "out", jobs=1, progress=False)
+    ind = res.tables["indices"]
+    assert (ind.value == 0).all()
+    report = res.report.read_text(encoding="utf-8")
+    assert "L_ps, L_tot take one value over every run (sd within 1e-9 of the mean)" in report

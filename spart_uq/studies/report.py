@@ -231,6 +231,7 @@ def _uq_sections(result, figs):
         text += ["## How the 8-10 % claim depends on the modelling choices", _variants(result)]
     if "indices" in tables:
         text += ["## Sensitivity indices", md_table(tables["indices"]), _indices_note(s)]
+        text += _constant_note(tables)
     text += ["## Run status", md_table(tables["status_counts"])]
     sample = result.sample
     of = _sample_note(result)
@@ -245,7 +246,7 @@ def _uq_sections(result, figs):
         if s.method == "sobol":
             figs.add(f"sobol_{o}.png", f"First-order (S1) and total (ST) Sobol' indices of {o} "
                      "with their confidence intervals.", fg.plot_sobol_indices, ind, o)
-            if s.settings["second_order"]:
+            if s.settings["second_order"] and len(s.names) > 1:  # pairs exist
                 figs.add(f"s2_{o}.png", f"Second-order Sobol' indices of {o}: the interaction "
                          "of each pair of inputs.", fg.plot_s2_heatmap, ind, o, size=(6, 5))
             if "convergence" in tables:
@@ -270,6 +271,24 @@ def _uq_sections(result, figs):
                  paper=paper[paper.output == "L_tot"], output="L_tot")
         text += ["## Bands over M_ch", md_table(b)]
     return text
+
+
+def _constant_note(tables):
+    """A line for the outputs that take one value over every run, if any: an sd
+    within 1e-9 of the mean (rounding: one seen at 1.4e-14 m on 47.7 m)."""
+    summ = tables.get("summary")
+    if summ is None:
+        return []
+    stat = summ.pivot_table(index="output", columns="statistic", values="value", sort=False)
+    if not {"sd", "mean"} <= set(stat.columns):
+        return []
+    flat = [str(o) for o, sd, mean in zip(stat.index, stat["sd"], stat["mean"])
+            if sd <= 1e-9 * abs(mean)]
+    if not flat:
+        return []
+    return [f"{', '.join(flat)} {'takes' if len(flat) == 1 else 'take'} one value over every "
+            f"run (sd within 1e-9 of the mean): {'its' if len(flat) == 1 else 'their'} indices "
+            "are 0 by convention and say nothing about the inputs."]
 
 
 def _pooled(study):

@@ -5,6 +5,7 @@ import contextlib
 import shutil
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -325,6 +326,29 @@ class SamplesAssembler:
                     self._error = self._error or e
 
 
+def _sobol_tables(study, data):
+    """The indices (and convergence) tables of a Sobol' study's outputs.
+
+    A constant output gets indices 0 (SALib's rule) and the report says so
+    once; its RuntimeWarning, raised for every convergence step, is not shown.
+    """
+    s, idx, conv = study.settings, [], []
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Y is constant", category=RuntimeWarning)
+        for o in study.outputs:
+            Y = data[o].to_numpy()
+            kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
+                      seed=study.seed, replicates=s["replicates"])
+            idx.append(analysis.sobol_indices(study.names, Y, num_resamples=s["num_resamples"],
+                                              **kw))
+            if s["convergence"]:
+                conv.append(analysis.sobol_convergence(study.names, Y, n_base=s["N"], **kw))
+    out = {"indices": pd.concat(idx, ignore_index=True)}
+    if conv:
+        out["convergence"] = pd.concat(conv, ignore_index=True)
+    return out
+
+
 def analyse(study, folder, ev):
     """Indices (sobol, morris), convergence, summary and band tables of one variant."""
     s, names, out = study.settings, study.names, {}
@@ -335,17 +359,7 @@ def analyse(study, folder, ev):
     data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
     seed = study.seed
     if study.method == "sobol":
-        idx, conv = [], []
-        for o in study.outputs:
-            Y = data[o].to_numpy()
-            kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
-                      seed=seed, replicates=s["replicates"])
-            idx.append(analysis.sobol_indices(names, Y, num_resamples=s["num_resamples"], **kw))
-            if s["convergence"]:
-                conv.append(analysis.sobol_convergence(names, Y, n_base=s["N"], **kw))
-        out["indices"] = pd.concat(idx, ignore_index=True)
-        if conv:
-            out["convergence"] = pd.concat(conv, ignore_index=True)
+        out.update(_sobol_tables(study, data))
     elif study.method == "morris":
         X = data[[f"u_{n}" for n in names]].to_numpy()
         out["indices"] = pd.concat(
