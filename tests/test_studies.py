@@ -296,6 +296,8 @@ def test_spart_sobol_report_and_figures(spart_sobol):
     text = spart_sobol.report.read_text(encoding="utf-8")
     assert str(spart_sobol.study.seed) in text and "same_law_twin" in text
     assert (spart_sobol.out_dir / "variants" / "same_law_twin" / "indices.csv").is_file()
+    assert ("These are the indices of the base variant, `base`; the other variants' are in "
+            "`variants/same_law_twin/indices.csv`.") in text
 
 
 def test_spart_sobol_indices_csv_columns(spart_sobol):

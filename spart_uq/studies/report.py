@@ -232,6 +232,10 @@ def _uq_sections(result, figs):
     if "indices" in tables:
         text += ["## Sensitivity indices", md_table(tables["indices"]), _indices_note(s)]
         text += _constant_note(tables)
+        if len(result.variants) > 1:
+            others = ", ".join(f"`variants/{v[0]}/indices.csv`" for v in result.variants[1:])
+            text.append(f"These are the indices of the base variant, `{result.variants[0][0]}`; "
+                        f"the other variants' are in {others}.")
     text += ["## Run status", md_table(tables["status_counts"])]
     sample = result.sample
     of = _sample_note(result)
