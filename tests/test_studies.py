@@ -561,6 +561,9 @@ BAD = {
     "morris with a normal input": (
         [("method = \"sobol\"", "method = \"morris\""), ("[sobol]\nN = 64", "[morris]"),
          normal_F0(1000.0)], "", ["inputs.F0", "morris", "bounded"]),
+    "morris with a normal input reaching negative": (   # the morris rule is named, not
+        [("method = \"sobol\"", "method = \"morris\""), ("[sobol]\nN = 64", "[morris]"),
+         normal_F0(5000.0)], "", ["inputs.F0", "morris", "bounded"]),  # the quantile's
     "section of another method": ([("[sobol]", "[montecarlo]")], "", ["montecarlo", "sobol"]),
     "unknown output": ([('outputs = ["L_tot"]', 'outputs = ["depth"]')], "",
                        ["study.outputs", "depth"]),

@@ -216,11 +216,11 @@ def _inputs(t, fixed, method, allowed=ALL_INPUTS):
         if k in fixed:
             raise ValueError(f"inputs.{k}: also given in [fixed]; an input is fixed or uncertain")
         d = make_distribution(f"inputs.{k}", spec)
-        if k in model.BOUNDS:
-            _check_support(k, d)
-        if method == "morris" and not d.bounded:
+        if method == "morris" and not d.bounded:  # first: it is the rule that decides
             raise ValueError(f"inputs.{k}: morris needs a bounded distribution (uniform, "
                              f"triangular, truncnorm); got {d.name}")
+        if k in model.BOUNDS:
+            _check_support(k, d)
         out[k] = d
     if method != "table1" and not out:
         raise ValueError("inputs: name at least one uncertain input, e.g. [inputs.F0]")
