@@ -80,3 +80,19 @@ def test_gas_inputs_alone_give_one_row_each():
     assert out.L_spin.is_monotonic_decreasing and out.L_spin.nunique() == 3
     I_sp = model.NOMINAL["I_sp"] / model.thrust_loss_ratio(nu=0.67)
     assert out.L_spin.iloc[2] == simulate({"I_sp": I_sp}).L_tot.iloc[0]
+
+
+def test_inputs_are_checked_as_simulate_checks_them():
+    # helper-13: a list of inputs raised AttributeError, a string a bare float
+    # conversion error, mismatched lengths numpy's broadcast message.
+    with pytest.raises(TypeError, match="'inputs' must be a mapping"):
+        spin_gain([1.0, 2.0])
+    with pytest.raises(TypeError, match="input 'V_ent' must be numeric"):
+        spin_gain({"V_ent": "abc"})
+    with pytest.raises(ValueError, match="do not broadcast: lengths {'V_ent': 2, 'M0': 3}"):
+        spin_gain({"V_ent": [1.0, 2.0], "M0": [500.0, 510.0, 520.0]})
+    with pytest.raises(ValueError, match=r"lengths {'nu': 3} against 2 rows"):
+        spin_gain({"nu": [0.5, 0.6, 0.7], "V_ent": [280.0, 290.0]}, thrust_loss=True)
+    out = spin_gain(pd.DataFrame({"V_ent": [280.0, 300.0]}, index=[7, 9]),
+                    spinup_speed_loss=np.float32(0.05))
+    assert list(out.index) == [7, 9] and out.shape == (2, 13)

@@ -425,3 +425,32 @@ def test_a_feeble_motor_can_lose_depth(engine):
     assert out.L_tot[0] < out.L_in[0]
     assert out.L_tot[0] == pytest.approx(ref["L_tot"], rel=1e-6)
     assert out.L_in[0] == pytest.approx(ref["L_in"], rel=1e-6)
+
+
+@pytest.mark.parametrize("value", [True, np.array([True, False]), "280", np.array(["280"]),
+                                   np.timedelta64(280, "s"), np.datetime64("1970-01-01T00:08:53"),
+                                   np.array([260.0, "280"], dtype=object)])
+def test_non_numbers_are_refused_naming_the_input(value):
+    # helper-13: a bool ran as 1 m/s, a numeric string as a number and a
+    # datetime M0 as 533 kg, all silently.
+    with pytest.raises(TypeError, match=r"input 'V_ent' must be numeric"):
+        simulate({"V_ent": value})
+
+
+def test_numeric_object_arrays_and_numpy_scalars_are_numbers():
+    a = simulate({"V_ent": np.array([260.0, 280.0], dtype=object), "M0": np.int64(533)})
+    b = simulate({"V_ent": [260.0, 280.0], "M0": 533.0})
+    assert a.equals(b)
+
+
+def test_index_of_a_dataframe_or_of_series_is_kept():
+    # A DataFrame without columns is that many nominal rows (it raised inside
+    # pandas); Series in a mapping give their index, and must share it.
+    out = simulate(pd.DataFrame(index=[3, 4]))
+    assert list(out.index) == [3, 4] and out.L_tot.nunique() == 1
+    s = pd.Series([260.0, 280.0], index=["a", "b"])
+    out = simulate({"V_ent": s, "M0": [533.0, 600.0]})
+    assert list(out.index) == ["a", "b"]
+    with pytest.raises(ValueError, match="'V_ent' and 'M0' are pandas Series with different"):
+        simulate({"V_ent": pd.Series([260.0, 280.0], index=[1, 0]),
+                  "M0": pd.Series([533.0, 600.0], index=[0, 1])})

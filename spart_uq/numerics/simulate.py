@@ -31,9 +31,15 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         ``V_ent`` [m/s], ``omega0`` [rad/s], ``theta_deg`` [deg], ``F0`` [N],
         ``B`` [N s^2/m^2], ``mu0`` [-], ``a`` [m], ``b`` [-], ``Delta`` [m/s],
         ``alpha`` [1/m], ``b1`` [m], ``omega1`` [rad/s], ``I_sp`` [N s/kg],
-        ``k_rot`` [-], ``R`` [N], ``I`` [kg m^2] (optional; default a mu M with
-        the current mass).  Values broadcast together; a name left out takes
-        its nominal value (:data:`spart_uq.model.NOMINAL`).
+        ``k_rot`` [-], ``R`` [N], ``I`` [kg m^2] (optional, for all rows or
+        none: default a mu M with the current mass; NaN is an error, as in
+        every input).  Values broadcast
+        together; a name left out takes its nominal value
+        (:data:`spart_uq.model.NOMINAL`).  Values must be int or float:
+        booleans, strings, dates and durations are a TypeError.  The result
+        keeps a DataFrame's index (a DataFrame without columns gives that many
+        nominal rows), or that of pandas Series in the mapping, which must all
+        have the same index: values are paired by position, not aligned.
     spin : {'none', 'constant', 'routh', 'dynamic'}, keyword-only
         Spin law: no spin (Poncelet drag F_V), omega = omega0, Routh's (5), or
         Eq. (2) integrated through every phase.
@@ -62,7 +68,7 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         made before any row is solved.
     """
     law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
-    cols, n = _broadcast(inputs)
+    cols, n, index = _broadcast(inputs)
     _check_values(cols, law, engine, given_I=_has_I(inputs))
     _derive(cols, law)
     values = np.empty((len(OUTPUTS), n))
@@ -89,7 +95,6 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         for row, k in enumerate(OUTPUTS):
             values[row, i:j] = res[k]
         codes[i:j] = res["status"]
-    index = inputs.index if isinstance(inputs, pd.DataFrame) else None
     frame = pd.DataFrame(values.T, columns=list(OUTPUTS), index=index, copy=False)
     frame["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS))
     return frame
@@ -161,8 +166,15 @@ def _has_I(inputs):
 
 
 def _broadcast(inputs):
-    """Inputs -> dict of (n,) float arrays, with nominal values filled in."""
+    """Inputs -> (dict of (n,) or 0-d float arrays with nominal values filled in, n,
+    the index of the result or None).
+
+    The index is a DataFrame's, or that of the pandas Series among the mapping's
+    values (they must agree: values are paired by position, not aligned).
+    """
+    index, n_rows = None, ()
     if isinstance(inputs, pd.DataFrame):
+        index, n_rows = inputs.index, (len(inputs.index),)   # no columns: nominal rows
         inputs = {c: inputs[c].to_numpy() for c in inputs.columns}
     if not isinstance(inputs, Mapping):
         raise TypeError(f"'inputs' must be a mapping or a pandas.DataFrame; "
@@ -170,26 +182,49 @@ def _broadcast(inputs):
     unknown = [k for k in inputs if k not in INPUTS]
     if unknown:
         raise ValueError(f"unknown input {unknown[0]!r}; allowed: {', '.join(INPUTS)}")
-    arrays = {}
-    for k, v in inputs.items():
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"input {k!r} must be numeric; got {v!r:.60}") from None
-        if a.ndim > 1:
-            raise ValueError(f"input {k!r} must be a scalar or 1-D array; got shape {a.shape}")
-        arrays[k] = a
+    arrays = {k: _numeric(k, v) for k, v in inputs.items()}
     try:
-        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()), ())
+        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()), n_rows)
     except ValueError:
         sizes = {k: a.shape[0] for k, a in arrays.items() if a.ndim == 1}
         raise ValueError(f"input arrays do not broadcast: lengths {sizes}") from None
     n = shape[0] if shape else 1
+    if index is None:
+        index = _series_index(inputs, n)
     # a length-1 array broadcasts like a scalar: held as 0-d, like the nominal values
     cols = {k: arrays[k].reshape(()) if k in arrays and arrays[k].shape == (1,)
             else arrays.get(k, np.asarray(model.NOMINAL.get(k, np.nan), dtype=float))
             for k in INPUTS}
-    return cols, n
+    return cols, n, index
+
+
+def _numeric(name, value):
+    """``value`` as a float array of at most one dimension, or TypeError/ValueError
+    naming the input: booleans, strings, dates and durations are not numbers here."""
+    raw = np.asarray(value)
+    kind = raw.dtype.kind
+    if kind == "O":
+        if not all(isinstance(x, Real) and not isinstance(x, (bool, np.bool_))
+                   for x in raw.ravel()):
+            kind = "?"
+    if kind not in "iufO":
+        raise TypeError(f"input {name!r} must be numeric (int or float); got "
+                        f"{value!r:.60} of dtype {raw.dtype}")
+    a = raw.astype(float)
+    if a.ndim > 1:
+        raise ValueError(f"input {name!r} must be a scalar or 1-D array; got shape {a.shape}")
+    return a
+
+
+def _series_index(inputs, n):
+    """The common index of the pandas Series of length n among ``inputs``' values."""
+    found = [(k, v.index) for k, v in inputs.items() if isinstance(v, pd.Series) and len(v) == n]
+    for k, idx in found[1:]:
+        if not idx.equals(found[0][1]):
+            raise ValueError(f"inputs {found[0][0]!r} and {k!r} are pandas Series with different "
+                             "indexes; values are paired by position, so align them first "
+                             "(or pass one DataFrame)")
+    return found[0][1] if found else None
 
 
 def _check_values(cols, law, engine, given_I):

@@ -1,11 +1,15 @@
 """Spin gain G = L_tot(spinning) / L_tot(non-spinning twin) - 1 (MODEL.md, "Spin gain")."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+from numbers import Real
+
 import numpy as np
 import pandas as pd
 
 from .. import model
 from ..numerics import simulate
+from ..numerics.simulate import _broadcast, _numeric  # simulate's own input checks
 
 TWIN_DRAGS = ("poncelet", "same_law")
 GAS_INPUTS = tuple(model.NOMINAL_GAS)  # k_gas, nu, alpha_crit of Eq. (7)
@@ -35,7 +39,7 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
 
     Returns
     -------
-    DataFrame (n, 12): ``L_spin``, ``L_twin`` [m], ``G`` [-], ``twin_status``, then
+    DataFrame (n, 13): ``L_spin``, ``L_twin`` [m], ``G`` [-], ``twin_status``, then
     the columns of :func:`spart_uq.simulate` for the spinning SPART.  G is NaN
     where either run has no depth.
     """
@@ -44,19 +48,27 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     if not isinstance(thrust_loss, (bool, np.bool_)):
         raise TypeError(f"option 'thrust_loss' must be True or False; got {thrust_loss!r}")
     s = spinup_speed_loss
-    if isinstance(s, bool) or not isinstance(s, (int, float)) or not 0 <= s < 1:
+    if isinstance(s, (bool, np.bool_)) or not isinstance(s, Real) or not 0 <= s < 1:
         raise ValueError(f"option 'spinup_speed_loss' must be a number in [0, 1); got {s!r}")
-    if isinstance(inputs, pd.DataFrame):
-        index = inputs.index
-        inputs = {c: inputs[c].to_numpy() for c in inputs.columns}
-    else:
-        index = None
-    gas = {k: inputs[k] for k in GAS_INPUTS if k in inputs}
-    # every row of the inputs, gas ones included (they may be the only arrays)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in inputs.values()))
-    spin_in = {k: v for k, v in inputs.items() if k not in GAS_INPUTS}
-    spin_in["V_ent"] = np.broadcast_to(
-        np.asarray(spin_in.get("V_ent", model.NOMINAL["V_ent"]), float), shape)
+    if not isinstance(inputs, (Mapping, pd.DataFrame)):
+        raise TypeError(f"'inputs' must be a mapping or a pandas.DataFrame; "
+                        f"got {type(inputs).__name__}")
+    gas_names = [k for k in GAS_INPUTS if k in inputs]
+    gas = {k: _numeric(k, inputs[k].to_numpy() if isinstance(inputs, pd.DataFrame)
+                       else inputs[k]) for k in gas_names}
+    # simulate's checks and conversions (names, numbers, lengths, index) for the rest
+    rest = (inputs.drop(columns=gas_names) if isinstance(inputs, pd.DataFrame)
+            else {k: v for k, v in inputs.items() if k not in GAS_INPUTS})
+    cols, n, index = _broadcast(rest)
+    rows = (n,) if isinstance(inputs, pd.DataFrame) or any(cols[k].ndim for k in rest) else ()
+    try:  # the gas inputs may be the only arrays
+        shape = np.broadcast_shapes(rows, *(a.shape for a in gas.values()))
+    except ValueError:
+        lengths = {k: a.shape[0] for k, a in gas.items() if a.ndim}
+        raise ValueError(f"input arrays do not broadcast: lengths {lengths} against "
+                         f"{n} rows of the other inputs") from None
+    spin_in = {k: cols[k] for k in rest}
+    spin_in["V_ent"] = np.broadcast_to(cols["V_ent"], shape)
     twin_in = dict(spin_in, omega0=0.0, k_rot=0.0, V_ent=spin_in["V_ent"] / (1 - s))
     if thrust_loss:
         ratio = model.thrust_loss_ratio(**gas)
