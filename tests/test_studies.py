@@ -250,6 +250,13 @@ def test_band_study_over_table1_rows(tmp_path):
     report = (res.out_dir / "report.md").read_text(encoding="utf-8")
     assert "pooled over the 5 scenarios, Table 1 rows 1, 2, 3, 4, 5" in report
     assert {"fig1_band.png", "fig2_band.png"} <= check_report_figures(res)
+    # the 5 scenarios share the design: its 500 rows are the independent units
+    assert "The 5 scenarios share one design" in report and "only the 500 rows" in report
+    from spart_uq.probability.analysis import summarize
+    G = pd.read_parquet(res.out_dir / "samples.parquet", columns=["G"]).G.to_numpy()
+    want = summarize(G, output="G", clusters=np.arange(G.size) % 500, seed=res.study.seed)
+    pd.testing.assert_frame_equal(res.tables["summary"].query("output == 'G'")
+                                  .reset_index(drop=True), want)
 
 
 # -- report, figures and tables of a small SPART Sobol' study ------------------------

@@ -116,3 +116,23 @@ def test_probability_intervals_end_exactly_at_0_and_1():
     s = table(summarize(np.r_[np.full(50, -1.0), np.full(50, 1.0)], output="G"))
     assert (s.loc["P(G<0)", "low"], s.loc["P(G<0)", "high"]) == pytest.approx((0.4038, 0.5962),
                                                                                abs=1e-4)
+
+
+def test_clusters_make_a_design_row_the_unit():
+    # Five scenarios on one design of 400 rows (run j takes row j % 400): the runs
+    # of a row differ by a fixed offset, so only the rows are independent.  The
+    # mean's interval is then z sd(row means) / sqrt(rows) (helper-14 found the
+    # pooled intervals treating 2,000 runs as independent: half the real spread
+    # for G, twice it for depths).
+    rng = np.random.default_rng(7)
+    row = rng.normal(size=400)
+    v = np.concatenate([row + k for k in range(5)])
+    labels = np.arange(v.size) % 400
+    s = table(summarize(v, output="L_tot", clusters=labels))
+    half = (s.loc["mean", "high"] - s.loc["mean", "low"]) / 2
+    means = v.reshape(5, 400).mean(axis=0)
+    assert half == pytest.approx(1.959964 * means.std(ddof=1) / np.sqrt(400), rel=1e-6)
+    naive = table(summarize(v, output="L_tot"))
+    assert (naive.loc["mean", "high"] - naive.loc["mean", "low"]) / 2 < 0.9 * half  # too narrow
+    with pytest.raises(ValueError, match="clusters"):
+        summarize(v, output="L_tot", clusters=labels[:-1])

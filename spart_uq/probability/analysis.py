@@ -130,7 +130,7 @@ def _require_finite(output, Y):
 
 
 def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, group=1,
-              intervals=True):
+              intervals=True, clusters=None):
     """Statistics of one output: n, mean, sd, 5/50/95 % quantiles with intervals.
 
     Point values are taken on every finite value.  Intervals, for independent
@@ -145,13 +145,24 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     only the groups are independent -- a Saltelli design, whose 2d + 2 runs
     of a base point share coordinates.  The intervals are then the
     cluster-robust ones of survey sampling (:func:`_clustered`), from the
-    spread between groups.  ``intervals=False`` (values that are no sample of
-    a distribution, such as a Morris design's grid) gives NaN low and high.
+    spread between groups.  ``clusters``: instead, the (n,) non-negative int
+    label of each value's independent unit, e.g. the design row of each run
+    where several scenarios share one design (their runs of a row are alike).
+    ``intervals=False`` (values that are no sample of a distribution, such as
+    a Morris design's grid) gives NaN low and high.
     Returns a tidy DataFrame: output, statistic, value, low, high.
     """
     v = np.asarray(values, float)
     n_all, ok = v.size, np.isfinite(v)
-    labels, v = (np.arange(n_all) // group)[ok], v[ok]
+    if clusters is None:
+        labels = np.arange(n_all) // group
+    else:
+        labels = np.asarray(clusters)
+        if labels.shape != v.shape or labels.dtype.kind not in "iu" or \
+                (labels.size and labels.min() < 0):
+            raise ValueError(f"clusters: must be {v.shape} non-negative integers, one per value")
+    clustered = group > 1 or clusters is not None
+    labels, v = labels[ok], v[ok]
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
@@ -161,7 +172,7 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
              **{k: np.quantile(v, q) for k, q in qs.items()}}
     if not intervals:
         ci = {}
-    elif group > 1:
+    elif clustered:
         ci = _clustered(v, labels, qs, z, point)
     elif v.size <= BOOTSTRAP_MAX:
         ci = _bootstrap(v, qs, conf_level, num_resamples, seed)
@@ -174,7 +185,7 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
             p = hit.mean()
             if not intervals:
                 ci_p = (np.nan, np.nan)
-            elif group > 1:
+            elif clustered:
                 ci_p = _wilson(p, _effective_n(hit, labels), z)
             else:
                 ci_p = _wilson(p, v.size, z)

@@ -153,9 +153,21 @@ def _deterministic_band(runs):
 
 
 SUMMARY_NOTE = (
-    f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples) up to "
-    f"{BOOTSTRAP_MAX:,} runs; beyond, the normal interval of the mean and the distribution-free "
-    "order-statistic interval of each quantile. Probabilities have Wilson intervals.")
+    f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples, a fixed "
+    f"count) where the output has up to {BOOTSTRAP_MAX:,} values; beyond, the normal interval of "
+    "the mean and the distribution-free order-statistic interval of each quantile. "
+    "Probabilities have Wilson intervals.")
+POOLED_SUMMARY_NOTE = (
+    "The {k} scenarios share one design (common random numbers: run j of a scenario takes design "
+    "row j), so a row's {k} runs are alike and only the {N:,} rows are independent. `low` and "
+    "`high` bound a {conf:.0%} interval that treats the rows as the units (cluster-robust, from "
+    "the spread between rows): the normal interval of the mean, Woodruff's interval of each "
+    "quantile and Wilson's of each probability at the rows' effective sample size.")
+LHS_NOTE = (
+    "Latin hypercube points are not independent draws, and these intervals assume they are: "
+    "for the mean and other smooth statistics they are conservative (in a one-off check on a "
+    "mc_gain-like study over 12 seeds, 8-18 times the seeds' spread for the mean, about 2 "
+    "times for the median).")
 
 
 SOBOL_SUMMARY_NOTE = (
@@ -214,8 +226,13 @@ def _summary_note(study):
             conf=s["conf_level"])
     elif study.method == "morris":
         note = MORRIS_SUMMARY_NOTE.format(levels=s["levels"])
+    elif len(study.scenarios) > 1:
+        note = POOLED_SUMMARY_NOTE.format(k=len(study.scenarios), N=s["N"],
+                                          conf=s["conf_level"])
     else:
         note = SUMMARY_NOTE.format(s.get("conf_level", 0.95))
+    if study.method == "montecarlo" and s.get("sampling") == "lhs":
+        note = f"{note} {LHS_NOTE}"
     return f"{note} {UNITS_NOTE}"
 
 
@@ -255,8 +272,11 @@ def _uq_sections(result, figs):
                          "of each pair of inputs.", fg.plot_s2_heatmap, ind, o, size=(6, 5))
             if "convergence" in tables:
                 figs.add(f"convergence_{o}.png", f"Convergence of the Sobol' indices of {o} as "
-                         "the number of base samples N grows.", fg.plot_convergence,
-                         tables["convergence"], o)
+                         "the number of base samples N grows. Each N is a prefix of the same "
+                         "design, so the curves are not independent estimates; the bands are "
+                         + ("the replicates' t intervals." if s.settings["replicates"] > 1 else
+                            "bootstrap intervals (200 resamples), conservative for Sobol' "
+                            "points."), fg.plot_convergence, tables["convergence"], o)
         elif s.method == "morris":
             figs.add(f"morris_{o}.png", f"Morris screening of {o}: mean absolute elementary "
                      "effect mu* against its spread sigma.", fg.plot_morris, ind, o)

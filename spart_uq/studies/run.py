@@ -372,9 +372,13 @@ def analyse(study, folder, ev):
     # that shares coordinates along each trajectory, and get no intervals
     group = (analysis.sobol_rows_per_base(len(names), s["second_order"])
              if study.method == "sobol" else 1)
+    # several Monte Carlo scenarios reuse one design (run j takes row j % n_design):
+    # a row's runs across the scenarios are one independent unit
+    clusters = (np.arange(ev.n_runs) % ev.n_design
+                if study.method == "montecarlo" and several else None)
     out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
                                                    conf_level=s.get("conf_level", 0.95),
-                                                   seed=seed, group=group,
+                                                   seed=seed, group=group, clusters=clusters,
                                                    intervals=study.method != "morris")
                                 for o in study.outputs], ignore_index=True)
     if len(study.scenarios) > 1:
