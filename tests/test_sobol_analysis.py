@@ -312,3 +312,19 @@ def test_replicated_runs_without_a_value_are_counted_over_all_designs():
     with pytest.raises(ValueError, match="has 3 runs without a value"):
         sobol_indices(["p", "q"], Y, output="Y", second_order=True, num_resamples=1,
                       conf_level=0.95, seed=0, replicates=3)
+
+
+def test_bad_seed_replicates_and_design_length_are_named():
+    # helper-13: seed=-1 failed in numpy without naming seed, replicates=0 was
+    # taken as 1, a Morris Y of the wrong length failed in SALib's reshape.
+    from spart_uq.probability import analysis, sobol_analysis
+    names = ["a", "b"]
+    Y = np.random.default_rng(0).normal(size=64 * 6)
+    with pytest.raises(ValueError, match="seed must be a non-negative int"):
+        sobol_analysis.analyze({"num_vars": 2, "names": names}, Y, seed=-1)
+    with pytest.raises(ValueError, match="replicates: must be an int >= 1"):
+        analysis.sobol_indices(names, Y, output="G", second_order=True, num_resamples=10,
+                               conf_level=0.95, seed=1, replicates=0)
+    with pytest.raises(ValueError, match="one value per row of the design"):
+        analysis.morris_indices(names, np.zeros((12, 2)), np.zeros(10), output="G", levels=4,
+                                num_resamples=10, conf_level=0.95, seed=1)

@@ -136,3 +136,13 @@ def test_clusters_make_a_design_row_the_unit():
     assert (naive.loc["mean", "high"] - naive.loc["mean", "low"]) / 2 < 0.9 * half  # too narrow
     with pytest.raises(ValueError, match="clusters"):
         summarize(v, output="L_tot", clusters=labels[:-1])
+
+
+@pytest.mark.parametrize("kw, match", [(dict(conf_level=95), "conf_level"),
+                                       (dict(group=0), "group"), (dict(group=1.5), "group")])
+def test_summarize_refuses_bad_options_by_name(kw, match):
+    # helper-13: conf_level=95 failed inside numpy's quantile, group=0 divided by zero
+    with pytest.raises(ValueError, match=match):
+        summarize(np.arange(10.0), output="L_tot", **kw)
+    with pytest.raises(ValueError, match="1-D"):
+        summarize(np.ones((3, 3)), output="L_tot")

@@ -4,6 +4,8 @@ All tables are tidy pandas DataFrames; no printing, no global random state.
 """
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 import pandas as pd
 from SALib.analyze import morris as salib_morris
@@ -36,6 +38,9 @@ def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, 
     conservative for scrambled Sobol' points.
     """
     _require_finite(output, Y)   # over all runs, before any split
+    if isinstance(replicates, bool) or not isinstance(replicates, numbers.Integral) \
+            or replicates < 1:
+        raise ValueError(f"replicates: must be an int >= 1; got {replicates!r}")
     if replicates > 1:
         return _over_replicates(
             [sobol_indices(names, Yr, output=output, second_order=second_order,
@@ -109,6 +114,9 @@ def morris_indices(names, X_unit, Y, *, output, levels, num_resamples, conf_leve
     SALib draws its bootstrap from a Generator seeded here, never the global state.
     """
     _require_finite(output, Y)
+    if np.shape(Y) != (np.shape(X_unit)[0],):
+        raise ValueError(f"output {output!r}: Y must hold one value per row of the design "
+                         f"({np.shape(X_unit)[0]}); got shape {np.shape(Y)}")
     int_seed = int(bootstrap_rng(seed, 2).integers(1, 2**31 - 1))
     res = salib_morris.analyze(unit_problem(names), np.asarray(X_unit, float),
                                np.asarray(Y, float), num_resamples=num_resamples,
@@ -153,6 +161,12 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     Returns a tidy DataFrame: output, statistic, value, low, high.
     """
     v = np.asarray(values, float)
+    if v.ndim != 1:
+        raise ValueError(f"values: must be 1-D, one per run; got shape {v.shape}")
+    if not (isinstance(conf_level, numbers.Real) and 0 < conf_level < 1):
+        raise ValueError(f"conf_level: must be in (0, 1), e.g. 0.95; got {conf_level!r}")
+    if isinstance(group, bool) or not isinstance(group, numbers.Integral) or group < 1:
+        raise ValueError(f"group: must be an int >= 1; got {group!r}")
     n_all, ok = v.size, np.isfinite(v)
     if clusters is None:
         labels = np.arange(n_all) // group

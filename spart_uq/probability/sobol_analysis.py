@@ -19,7 +19,11 @@ replicate ``b``. An integer ``seed`` other than 0 therefore gives the same
 rows, and the same intervals to rounding, as SALib's ``seed``. Departures
 from SALib: ``seed=0`` is honoured (SALib falls back to the global NumPy
 state), the global NumPy state is never used, bad input raises
-``ValueError``/``TypeError``, and groups are not supported.
+``ValueError``/``TypeError``, and groups are not supported.  It is not a
+drop-in replacement for the call: options are keyword-only, the default
+``num_resamples`` is 1000 (SALib's is 100, so a default call gives other
+intervals), ``print_to_console`` and ``parallel`` are not accepted, and the
+result is a :class:`SobolResult` (:func:`to_salib_dict` gives SALib's dict).
 
 Memory: the resampling rows take ``4 * N * num_resamples`` bytes (int32);
 the working arrays of one block of replicates take at most ``_BLOCK_BYTES``.
@@ -100,7 +104,8 @@ class SobolResult:
         Returns
         -------
         DataFrame with columns
-            ``parameter`` (str), ``parameter_2`` (str for S2 rows, else None),
+            ``parameter`` (str), ``parameter_2`` (str for S2 rows, else missing:
+            None, or NaN where pandas stores the column as strings, as pandas 3 does),
             ``index`` ("S1", "ST" or "S2"), ``value`` [-], ``conf`` [-]
             (interval half-width at ``conf_level``). Rows: D S1 rows, D ST rows,
             then D(D-1)/2 S2 rows (j < k) when second order was computed.
@@ -264,6 +269,8 @@ def _as_generator(seed):
                              or not isinstance(seed, numbers.Integral)):
         raise TypeError("seed must be None, an int, a numpy.random.SeedSequence "
                         f"or a numpy.random.Generator, got {type(seed).__name__}")
+    if seed is not None and seed < 0:
+        raise ValueError(f"seed must be a non-negative int; got {seed}")
     # default_rng(int) seeds through SeedSequence(int), so this is the same
     # stream; building it here lets a seed=None run record its fresh entropy.
     seq = np.random.SeedSequence(seed)
