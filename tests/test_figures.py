@@ -260,3 +260,25 @@ def test_gain_vs_inputs_draws_repeated_points_once_with_their_mean_gain():
     assert len(ax.collections[0].get_offsets()) == 50
     mean = 100 * (0.04 + 0.01 * pts.a)
     assert ax.figure.axes[1].get_ylim() == pytest.approx((mean.min(), mean.max()))
+
+
+def test_nothing_to_draw_or_bad_arguments_are_named_errors(band):
+    # helper-13: all-NaN values drew empty axes (or failed inside numpy), G as an
+    # axis failed inside pandas, a string tolerance inside a ufunc.
+    nan = pd.DataFrame({"output": "G", "parameter": ["a", "b"], "parameter_2": [None, None],
+                        "index": ["S1", "ST"], "value": [np.nan, np.nan],
+                        "conf": [np.nan, np.nan]})
+    with pytest.raises(ValueError, match="no finite value"):
+        figures.plot_sobol_indices(nan, "G")
+    morris = nan.assign(index=["mu_star", "sigma"])
+    with pytest.raises(ValueError, match="no finite value"):
+        figures.plot_morris(morris, "G")
+    with pytest.raises(ValueError, match="no finite q50"):
+        figures.plot_band(band.assign(q50=np.nan), output="L_tot")
+    frame = pd.DataFrame({"M0": [1.0, 2.0], "G": [0.1, 0.2]})
+    with pytest.raises(ValueError, match="G is the colour"):
+        figures.plot_gain_vs_inputs(frame, "G", "M0")
+    table = pd.DataFrame({"row": [1], "quantity": ["L_in"], "paper": [1.0], "model": [1.0],
+                          "rel_dev": [0.0]})
+    with pytest.raises(ValueError, match="tolerance"):
+        figures.plot_table1(table, tolerance="x")

@@ -55,6 +55,9 @@ def _select(indices, output, kinds, name="indices"):
     if rows.empty:
         raise ValueError(f"{name} has no {'/'.join(kinds)} rows for output {output!r}; "
                          f"outputs present: {sorted(map(str, indices['output'].unique()))}")
+    if not np.isfinite(pd.to_numeric(rows["value"], errors="coerce")).any():
+        raise ValueError(f"{name} has no finite value among the {'/'.join(kinds)} rows of "
+                         f"output {output!r}: nothing to draw")
     return rows
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 import pandas as pd
 import seaborn as sns
@@ -38,6 +40,8 @@ def plot_band(band, paper=None, output="L_tot", ax=None, *, color=None):
     if rows.empty:
         raise ValueError(f"band has no rows for output {output!r}; outputs present: "
                          f"{sorted(map(str, band['output'].unique()))}")
+    if not np.isfinite(pd.to_numeric(rows["q50"], errors="coerce")).any():
+        raise ValueError(f"band has no finite q50 for output {output!r}: nothing to draw")
     ax = _new_ax(ax)
     color = "C0" if color is None else color
     spread = not np.array_equal(rows["q05"].to_numpy(), rows["q95"].to_numpy())
@@ -118,7 +122,9 @@ def plot_table1(table, ax=None, *, tolerance=0.07, clip=0.5):
     matplotlib.axes.Axes
     """
     _require(table, ["row", "quantity", "paper", "model", "rel_dev"], "table")
-    if not (np.isfinite(tolerance) and np.isfinite(clip) and 0 < tolerance < clip):
+    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool)
+               for v in (tolerance, clip)) \
+            or not (np.isfinite(tolerance) and np.isfinite(clip) and 0 < tolerance < clip):
         raise ValueError(f"need 0 < tolerance < clip, got tolerance={tolerance!r}, clip={clip!r}")
     data = table.assign(rel_dev=pd.to_numeric(table["rel_dev"], errors="coerce"))
     data = data[np.isfinite(data["rel_dev"])]

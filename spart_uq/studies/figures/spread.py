@@ -109,6 +109,8 @@ def plot_gain_vs_inputs(samples, x, y, ax=None):
     _require(samples, [x, y, "G"], "samples")
     if x == y:
         raise ValueError(f"x and y must name two different columns, got {x!r} twice")
+    if "G" in (x, y):
+        raise ValueError("x and y must name input columns; G is the colour")
     data = samples[[x, y, "G"]].apply(pd.to_numeric, errors="coerce")
     data = data[np.isfinite(data).all(axis=1)]
     if data.empty:
