@@ -454,3 +454,10 @@ def test_index_of_a_dataframe_or_of_series_is_kept():
     with pytest.raises(ValueError, match="'V_ent' and 'M0' are pandas Series with different"):
         simulate({"V_ent": pd.Series([260.0, 280.0], index=[1, 0]),
                   "M0": pd.Series([533.0, 600.0], index=[0, 1])})
+
+
+def test_float_inputs_are_not_copied():
+    # 10^6-row inputs: the type check must not double the memory of the inputs
+    from spart_uq.numerics.simulate import _numeric
+    x = np.linspace(260.0, 480.0, 1000)
+    assert np.shares_memory(_numeric("V_ent", x), x)

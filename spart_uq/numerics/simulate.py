@@ -210,7 +210,7 @@ def _numeric(name, value):
     if kind not in "iufO":
         raise TypeError(f"input {name!r} must be numeric (int or float); got "
                         f"{value!r:.60} of dtype {raw.dtype}")
-    a = raw.astype(float)
+    a = np.asarray(raw, dtype=float)   # no copy of a float64 array
     if a.ndim > 1:
         raise ValueError(f"input {name!r} must be a scalar or 1-D array; got shape {a.shape}")
     return a
