@@ -20,7 +20,8 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
-from test_accuracy import DEPTHS, random_points  # noqa: E402
+from _reference_check import DEPTHS  # noqa: E402
+from test_accuracy import random_points  # noqa: E402
 
 from spart_uq import simulate  # noqa: E402
 from spart_uq.numerics.reference import reference_mission  # noqa: E402
