@@ -193,3 +193,13 @@ def test_negligible_dynamic_drag(spin, engine):
             for B in (1e-10, 1e-22) for m_ch in (0.0, 18.0) for V in (280.2, 30.0)]
     check(pd.DataFrame(rows), spin, engine, v_opt=50.0)
     check(pd.DataFrame(rows[:4]), spin, engine)
+
+
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+def test_negligible_dynamic_drag_in_strengthening_soil(spin):
+    # The coast's step count doubles with alpha times Poncelet's depth L; L was
+    # taken as the log of a ratio within 1e-21 of 1, so 0 m at B = 1e-22, and
+    # too few steps left L_tot 3e-4 off at alpha = 0.01 /m.  Now between().
+    rows = [{"B": B, "alpha": 0.01, "M0": 533.0, "M_ch": 0.0, "V_ent": 280.2}
+            for B in (1e-16, 1e-22)]
+    check(pd.DataFrame(rows), spin, "matched")

@@ -82,7 +82,8 @@ def closed_antiderivative(law, P, M, omega, v_max):
 
 
 class PonceletAntiderivative:
-    """G(V) = M/(2B) ln(F0' + B V^2), the depth antiderivative of a Poncelet coast."""
+    """G(V) = M/(2B) ln(F0' + B V^2), the depth antiderivative of a Poncelet coast,
+    taken only as differences (:meth:`between`)."""
 
     def __init__(self, M, B, F0p):
         self.M, self.B, self.F0p = M, B, F0p
@@ -90,9 +91,6 @@ class PonceletAntiderivative:
     def part(self, i):
         return PonceletAntiderivative(*(np.broadcast_to(v, self.M.shape)[i]
                                         for v in (self.M, self.B, self.F0p)))
-
-    def __call__(self, V):
-        return self.M / (2.0 * self.B) * np.log(self.F0p + self.B * V * V)
 
     def between(self, V_hi, V_lo):
         """G(V_hi) - G(V_lo) = M/(2B) log1p(B (V_hi^2 - V_lo^2) / (F0' + B V_lo^2)),
@@ -141,12 +139,14 @@ def coast_steps(P, M, V_hi, v_lo):
     """RK4 steps of a coast in psi (:func:`coast_rk`): a function of the row alone.
 
     N_COAST, doubled (up to 16x) as alpha L exceeds 0.3, 0.9, 2.7, 8.1, where
-    L = M/(2B) ln((k^2 + V_hi^2)/(k^2 + v_lo^2)) is Poncelet's depth of the
-    coast: the attenuation factor (2 - exp(-alpha x)) then changes much within
+    L = M/(2B) ln((F0' + B V_hi^2)/(F0' + B v_lo^2)), F0' = |F0 - M g sin(theta)|,
+    is Poncelet's depth of the coast (:meth:`PonceletAntiderivative.between`,
+    which keeps it where B V^2 << F0'; the plain ratio's log gave 0 m at B =
+    1e-22 and so too few steps, 3e-4 off at alpha = 0.01 /m): the attenuation factor (2 - exp(-alpha x)) then changes much within
     it (24 steps left 2e-6 at alpha L = 2, alpha = 0.02-0.03 /m from 440-500 m/s).
     """
-    k2 = np.maximum(np.abs(P.F0 - M * P.gs), 1e-300) / P.B
-    L = M / (2.0 * P.B) * np.log((k2 + V_hi * V_hi) / (k2 + v_lo * v_lo))
+    F0p = np.maximum(np.abs(P.F0 - M * P.gs), 1e-300)
+    L = PonceletAntiderivative(M, P.B, F0p).between(V_hi, v_lo)   # no cancellation
     ratio = np.nan_to_num(P.alpha * L / COAST_ALPHA_L)
     doublings = np.ceil(np.log(np.maximum(ratio, 1.0)) / np.log(3.0))
     return N_COAST * 2 ** np.clip(doublings, 0, 4).astype(int)
