@@ -54,8 +54,7 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
         raise TypeError(f"'inputs' must be a mapping or a pandas.DataFrame; "
                         f"got {type(inputs).__name__}")
     gas_names = [k for k in GAS_INPUTS if k in inputs]
-    gas = {k: _numeric(k, inputs[k].to_numpy() if isinstance(inputs, pd.DataFrame)
-                       else inputs[k]) for k in gas_names}
+    gas = {k: _numeric(k, inputs[k]) for k in gas_names}
     # simulate's checks and conversions (names, numbers, lengths, index) for the rest
     rest = (inputs.drop(columns=gas_names) if isinstance(inputs, pd.DataFrame)
             else {k: v for k, v in inputs.items() if k not in GAS_INPUTS})
