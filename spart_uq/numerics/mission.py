@@ -7,7 +7,7 @@ from .. import model
 from .burn import burn_closed, burn_matched, spin_cannot_rise_in_burn
 from .coast import closed_antiderivative, coast
 from .rows import NEG_THRUST, NO_STOP, Law, Rows, State, rational_coefficients, where_rows
-from .spin_down import spin_down, spin_down_tier
+from .spin_kernels import spin_down_at_entry
 from .thrust import burn_thrust, climb
 
 #: Codes of the ``status`` column.
@@ -119,25 +119,22 @@ def _split(law, engine, P, mask, fn_true, fn_false):
 def _solve_spin_down_closed(law, engine, P):
     """Dynamic spin whose spin stops before V_opt and cannot restart in the burn, alpha = 0.
 
-    The spin-down at M0 by collocation (:func:`~.spin_down.spin_down`); from there
+    The spin-down at M0 by collocation (:func:`~.spin_kernels.spin_down_at_entry`:
+    :func:`~.spin_down.spin_down`, compiled where numba is installed); from there
     on omega = 0, and the rest of the mission is :func:`_solve_closed` with a
     fixed spin of 0 from the speed where the spin stopped.  Rows whose
     spin-down does not suit the collocation (:func:`~.spin_down.spin_down_tier`:
     it may outlast the coast to V_opt, or its drag varies too fast) go to
     :func:`_solve_general`.
     """
-    spinning = P.omega0 > 0
-    tier = spin_down_tier(P, P.M0, P.V_opt)
-    smooth = ~spinning | (tier >= 0)
+    tier, V_s, x_s = spin_down_at_entry(P)
+    smooth = (P.omega0 <= 0) | (tier >= 0)
     if not smooth.all():
-        return _split(law, engine, P, smooth, _solve_spin_down_closed, _solve_general)
-    V_s, x_s = P.V_ent, np.zeros_like(P.F0)
-    if np.any(spinning):
-        idx = where_rows(spinning)
-        st = State(P.V_ent[idx], np.zeros_like(P.F0[idx]), x_s[idx], P.omega0[idx])
-        V, _, x = spin_down(P.take(idx), P.M0[idx], st, tier[idx])
-        V_s, x_s = V_s.copy(), x_s.copy()
-        V_s[idx], x_s[idx] = V, x
+        keep = np.flatnonzero(smooth)
+        return _split(law, engine, P, smooth,
+                      lambda law, engine, Q: _closed_from_rest_of_spin(
+                          law, engine, Q, V_s[keep], x_s[keep]),
+                      _solve_general)
     return _closed_from_rest_of_spin(law, engine, P, V_s, x_s)
 
 
