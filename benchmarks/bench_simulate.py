@@ -28,9 +28,10 @@ One core: the process is pinned to one CPU and OMP/OPENBLAS/MKL threads are set
 to 1 before numpy is imported; numpy's elementwise ufuncs are single-threaded
 anyway, so this only removes noise from BLAS thread pools.
 
-Dynamic spin's spin-down runs numba's kernel (spart_uq/numerics/spin_kernels.py)
-where numba is installed (a dependency); it is timed again with the numpy code
-in the same run, and the two outputs are compared bit for bit.
+Where numba is installed (a dependency), the fixed-spin coasting antiderivative
+and dynamic spin's spin-down run as numba kernels (spart_uq/numerics/kernels.py);
+each spin law is timed again with the numpy code throughout in the same run, and
+the two outputs are compared bit for bit.
 
 Targets: >= 2e6 missions/s (constant), >= 3e5 (dynamic), >= 10 000 x the loop.
 
@@ -60,7 +61,7 @@ import numpy as np  # noqa: E402
 # Run from a checkout without installing the package.
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from spart_uq import simulate  # noqa: E402
-from spart_uq.numerics import spin_kernels  # noqa: E402
+from spart_uq.numerics import kernels  # noqa: E402
 from spart_uq.numerics.reference import reference_mission  # noqa: E402
 
 SEED = 20240611
@@ -163,12 +164,12 @@ def main(argv=None):
           f"{platform.processor() or platform.machine()}; {pinned}; "
           "OMP/OPENBLAS/MKL threads = 1")
     print("note: numpy's elementwise ufuncs are single-threaded, so this is one core's speed")
-    if spin_kernels.available():
+    if kernels.available():
         import numba
-        print(f"dynamic spin's spin-down: numba {numba.__version__} kernel "
-              "(spart_uq/numerics/spin_kernels.py); timed against the numpy code in the same run")
+        print(f"kernels: numba {numba.__version__} (spart_uq/numerics/kernels.py); each spin law "
+              "timed again with the numpy code throughout, in the same run")
     else:
-        print("dynamic spin's spin-down: numpy (numba is not installed)")
+        print("kernels: none (numba is not installed); the numpy code throughout")
     print("inputs: " + ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in RANGES.items())
           + f" (M_ch as a share of M0); engine {engine}, v_opt poncelet, gravity on")
     print()
@@ -185,16 +186,16 @@ def main(argv=None):
               f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {TARGETS[spin]:.0e}: "
               f"{verdict(rate, TARGETS[spin])}")
         numpy_rate = None
-        if spin == "dynamic" and spin_kernels.available():
-            spin_kernels.USE_NUMBA = False    # the same call with numpy's spin-down
+        if kernels.available():
+            kernels.USE_NUMBA = False    # the same call by the numpy code throughout
             try:
                 best_np, med_np, out_np = time_simulate(p, spin, args.repeat, engine)
             finally:
-                spin_kernels.USE_NUMBA = True
+                kernels.USE_NUMBA = True
             numpy_rate = n / best_np
-            print(f"  numpy spin-down instead of the numba kernel: {numpy_rate:,.0f} missions/s "
-                  f"(best {best_np:.3f} s, median {med_np:.3f} s); the kernel is "
-                  f"{best_np / best:.2f}x faster; outputs bitwise equal: {out.equals(out_np)}")
+            print(f"  without the numba kernels: {numpy_rate:12,.0f} missions/s  (best {best_np:.3f} s, "
+                  f"median {med_np:.3f} s); the kernels make it {best_np / best:.2f}x faster; "
+                  f"outputs bitwise equal: {out.equals(out_np)}")
         # Two baselines: DOP853 (what our tight reference uses) and RK45, solve_ivp's
         # default method, both at rtol 1e-6 with event location.
         # Each loop is timed as often as simulate and its best run kept: the same
@@ -209,7 +210,7 @@ def main(argv=None):
                   f"rtol 1e-6, best {t_ref:.2f} s of {args.repeat}); ratio {ratio:8,.0f} x   "
                   f"target {TARGET_RATIO:,.0f} x: {verdict(ratio, TARGET_RATIO)}")
             if numpy_rate is not None:
-                print(f"    (numpy spin-down: {numpy_rate / ref_rate:8,.0f} x)")
+                print(f"    (without the kernels: {numpy_rate / ref_rate:8,.0f} x)")
         print(f"  accuracy   : max |L_tot - ref| / ref = {dev:.2e} over {min(n_acc, n)} rows "
               "(reference rtol 1e-11; contract 1e-6)")
     del p, out

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import model
 from .integrate import cubic_factor, rational_antiderivative, rk4
+from .kernels import fixed_spin_antiderivative
 from .rows import State, drag, inertia, rational_coefficients, step_groups, where_rows
 from .spin_down import spin_down_is_smooth
 
@@ -63,6 +64,10 @@ def closed_antiderivative(law, P, M, omega, v_max):
     v_max may carry a leading axis (several masses per row), P's arrays
     broadcast against it.
 
+    Constant or frozen spin takes one compiled pass where numba is
+    (:func:`.kernels.fixed_spin_antiderivative`, the same numbers), and this
+    numpy code (:func:`_rational_antiderivative`) on the rows it leaves out.
+
     Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
     """
     gs = P.gs
@@ -71,14 +76,30 @@ def closed_antiderivative(law, P, M, omega, v_max):
         ok = F0p > 0
         return PonceletAntiderivative(M, P.B, np.where(ok, F0p, P.F0)), ok
     p, c = rational_coefficients(law, P, M, omega)
+    args = (M, gs, p, c, P.F0, P.B, P.Delta)
+    fast = fixed_spin_antiderivative(*args) if law.spin != "routh" else None
+    if fast is None:
+        return _rational_antiderivative(*args, v_max)
+    # the compiled pass (the same numbers); the rows it leaves out by the numpy code
+    G, ok = fast
+    if not ok.all():
+        bad = ~ok
+        G_bad, ok[bad] = _rational_antiderivative(
+            *(np.broadcast_to(v, ok.shape)[bad] for v in args + (v_max,)))
+        G.put(bad, G_bad)
+    return G, ok
+
+
+def _rational_antiderivative(M, gs, p, c, F0, B, Delta, v_max):
+    """:func:`closed_antiderivative`'s (G, ok) for the spin laws other than 'none', by numpy."""
     Mgs = M * gs
-    c1, c0 = P.F0 - Mgs * p, P.F0 * P.Delta - Mgs * c
-    ok = _cubic_positive(P.B, P.B * P.Delta, c1, c0, v_max)
+    c1, c0 = F0 - Mgs * p, F0 * Delta - Mgs * c
+    ok = _cubic_positive(B, B * Delta, c1, c0, v_max)
     # Newton's first step from -Delta (the root without gravity) in closed form:
     # Q(-Delta) = M g s (p Delta - c), Q'(-Delta) = B Delta^2 + c1.
-    r1 = -P.Delta - Mgs * (p * P.Delta - c) / (P.B * P.Delta * P.Delta + c1)
-    r, s, q = cubic_factor(P.Delta, c1 / P.B, c0 / P.B, r1, iterations=2)
-    return rational_antiderivative(M * p, M * c, 0.0, P.B, r, s, q), ok
+    r1 = -Delta - Mgs * (p * Delta - c) / (B * Delta * Delta + c1)
+    r, s, q = cubic_factor(Delta, c1 / B, c0 / B, r1, iterations=2)
+    return rational_antiderivative(M * p, M * c, 0.0, B, r, s, q), ok
 
 
 class PonceletAntiderivative:

@@ -225,6 +225,15 @@ class RationalAntiderivative:
         out.any_pole_free = bool(np.any(out.pole_free))
         return out
 
+    def put(self, idx, other):
+        """Set the rows ``idx`` of every array to ``other``'s (an antiderivative of those
+        rows alone), in place."""
+        for k, v in vars(other).items():
+            if isinstance(v, np.ndarray):
+                getattr(self, k)[idx] = v
+        self.any_real = bool(np.any(self.real))
+        self.any_pole_free = bool(np.any(self.pole_free))
+
     def __call__(self, V):
         # pole + C3 ln|V^2 + sV + q| + tail, evaluated in place in three arrays
         u = V + self.h

@@ -7,7 +7,7 @@ from .. import model
 from .burn import burn_closed, burn_matched, spin_cannot_rise_in_burn
 from .coast import closed_antiderivative, coast
 from .rows import NEG_THRUST, NO_STOP, Law, Rows, State, rational_coefficients, where_rows
-from .spin_kernels import spin_down_at_entry
+from .kernels import spin_down_at_entry
 from .thrust import burn_thrust, climb
 
 #: Codes of the ``status`` column.
@@ -119,7 +119,7 @@ def _split(law, engine, P, mask, fn_true, fn_false):
 def _solve_spin_down_closed(law, engine, P):
     """Dynamic spin whose spin stops before V_opt and cannot restart in the burn, alpha = 0.
 
-    The spin-down at M0 by collocation (:func:`~.spin_kernels.spin_down_at_entry`:
+    The spin-down at M0 by collocation (:func:`~.kernels.spin_down_at_entry`:
     :func:`~.spin_down.spin_down`, compiled where numba is installed); from there
     on omega = 0, and the rest of the mission is :func:`_solve_closed` with a
     fixed spin of 0 from the speed where the spin stopped.  Rows whose

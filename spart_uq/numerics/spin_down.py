@@ -3,7 +3,12 @@
 In omega as variable, Eqs. (1)-(3) make V nearly linear in omega (exactly
 without gravity), so one collocation step over all of [omega0, 0], iterated to
 its fixed point, resolves the whole phase (:func:`spin_down`); the tier of
-nodes and sweeps a row takes is :func:`spin_down_tier`'s.
+nodes and sweeps a row takes is :func:`spin_down_tier`'s.  From entry, the
+mission runs both as numba kernels written from this code (:mod:`.kernels`,
+the same numbers bit for bit): an edit here goes also into
+:mod:`._spin_kernel_gen`'s template, then ``python -m
+spart_uq.numerics._spin_kernel_gen`` rewrites them (tests/test_kernels.py
+fails until the three agree).
 """
 from __future__ import annotations
 
