@@ -147,7 +147,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1_000_000, help="trajectories per timed call")
     ap.add_argument("--ref-n", type=int, default=200, help="rows of the solve_ivp loop")
-    ap.add_argument("--repeat", type=int, default=3, help="timed runs of simulate (best kept)")
+    ap.add_argument("--repeat", type=int, default=5,
+                    help="timed runs of simulate and of each loop (best kept)")
     ap.add_argument("--quick", action="store_true", help="smoke run: n = 20000, ref-n = 20")
     ap.add_argument("--engine", choices=("matched", "constant_thrust"), default="matched",
                     help="engine mode of every timed call (the targets are for matched, "
