@@ -99,9 +99,10 @@ def cubic_factor(a2, a1, a0, r0, iterations=3):
 
     A real root r by Newton's method from ``r0`` (for the SPART drag cubic the
     root is near -Delta, exact without gravity, and three steps reach it to
-    rounding); rows whose last step is not yet at rounding level -- a start
-    outside the root's basin, only for extreme inputs -- take the
-    trigonometric/Cardano root instead (:func:`_cubic_root_closed`).  Each
+    rounding); rows whose last step is not yet at rounding level -- none of
+    the benchmark's, about 0.5 % of a sweep well beyond the paper
+    (docs/model.md) -- take the trigonometric/Cardano root instead
+    (:func:`_cubic_root_closed`).  Each
     row's root depends on that row alone.  The quadratic factor follows by
     synthetic division.
 
