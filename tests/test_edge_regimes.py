@@ -10,7 +10,8 @@ against the auditor's separate solve_ivp integrator of MODEL.md, to 1e-8.
 import pandas as pd
 import pytest
 
-from spart_uq import simulate
+from spart_uq import model, simulate
+from spart_uq.numerics.rows import NO_STOP
 from spart_uq.numerics.reference import reference_mission
 
 from _reference_check import check
@@ -203,3 +204,20 @@ def test_negligible_dynamic_drag_in_strengthening_soil(spin):
     rows = [{"B": B, "alpha": 0.01, "M0": 533.0, "M_ch": 0.0, "V_ent": 280.2}
             for B in (1e-16, 1e-22)]
     check(pd.DataFrame(rows), spin, "matched")
+
+
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+@pytest.mark.parametrize("engine", ["matched", "constant_thrust"])
+def test_a_soil_too_weak_to_stop_a_heavy_spinning_penetrator(spin, engine):
+    # helper-15's sweep: 13 t against F0 = 333 N.  With dynamic spin and fixed thrust
+    # the coast before the burn ended at x = -inf, the burn's RK4 step count became
+    # NaN and numpy raised "Integers to negative integer powers are not allowed",
+    # losing the whole call; now the row is flagged like the others.
+    row = {"M0": 13251.667, "F0": 333.346, "B": 0.020893, "M_ch": 11454.24, "V_ent": 1617.04,
+           "omega0": 33843.0, "theta_deg": 90.0, "Delta": 0.0050810, "a": 1.8826, "b": 0.0,
+           "mu0": 1.213, "alpha": 0.0, "b1": 0.034908, "omega1": 0.8131, "D": 0.023182,
+           "beta_deg": 62.7, "k_rot": 0.42604, "I_sp": 292.974, "R": 637.643}
+    nominal = {k: float(v) for k, v in model.NOMINAL.items() if k in row}
+    out = simulate(pd.DataFrame([row, nominal]), spin=spin, engine=engine)
+    assert list(out.status) == [NO_STOP, "ok"]
+    assert out.iloc[0][["L_in", "L_tot"]].isna().all() and out.L_tot.iloc[1] > 0

@@ -121,7 +121,9 @@ def switching(P, s, y, s_end, n, spec):
         if not active.any():
             break
         left = np.where(span != 0, (s_end - s) / np.where(span != 0, span, 1.0), 1.0)
-        steps = np.minimum(2 ** np.ceil(np.log2(np.clip(n * left, 1.0, None))), n).astype(int)
+        # (a NaN row, whose integration already failed, takes one step)
+        steps = np.minimum(2 ** np.ceil(np.log2(np.clip(np.nan_to_num(n * left, nan=1.0), 1.0, None))),
+                           n).astype(int)
         code = (held * weights).sum(axis=0) + (1 << len(spec.vars)) * steps
         for c in np.unique(code[active]):
             sub = np.flatnonzero(active & (code == c))

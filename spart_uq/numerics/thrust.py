@@ -179,6 +179,9 @@ def _thrust_steps(law, P, st, M_start, T_burn):
     want = N_THRUST * np.maximum(T_burn / (4.0 * tau), 1.0)
     want = np.maximum(want, P.alpha * V * T_burn / THRUST_ALPHA_DX)
     want = np.maximum(want, N_STALL * T_burn / _stall_time(law, P, st, M_start))
+    # NaN where the coast before the burn already failed (a row the soil cannot stop
+    # reaches ignition at x = -inf): one step, the row is flagged anyway
+    want = np.nan_to_num(want, nan=1.0)
     return np.minimum(2 ** np.clip(np.ceil(np.log2(want)), 0, 12).astype(int), MAX_THRUST_STEPS)
 
 
