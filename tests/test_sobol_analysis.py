@@ -207,7 +207,7 @@ def test_bad_Y_raises(Y2):
 
 
 @pytest.mark.parametrize("problem, match", [
-    (dict(PROBLEM, groups=["g1", "g1", "g2"]), "groups"),
+    (dict(PROBLEM, groups=["g1", "g1"]), "groups"),   # one group name per parameter
     (dict(PROBLEM, num_vars=2), "num_vars"),
     (dict(PROBLEM, names=["x1", "x1", "x3"]), "distinct"),
     ({"names": ["x1"]}, "num_vars"),

@@ -19,7 +19,9 @@ replicate ``b``. An integer ``seed`` other than 0 therefore gives the same
 rows, and the same intervals to rounding, as SALib's ``seed``. Departures
 from SALib: ``seed=0`` is honoured (SALib falls back to the global NumPy
 state), the global NumPy state is never used, bad input raises
-``ValueError``/``TypeError``, and groups are not supported.  It is not a
+``ValueError``/``TypeError``.  ``problem['groups']`` gives the indices of
+groups of parameters, as SALib's ``groups`` does (SALib's grouped tests run
+against this analyser in tests/test_sobol_groups.py).  It is not a
 drop-in replacement for the call: options are keyword-only, the default
 ``num_resamples`` is 1000 (SALib's is 100, so a default call gives other
 intervals), ``print_to_console`` and ``parallel`` are not accepted, and the
@@ -67,7 +69,8 @@ class SobolResult:
     Attributes
     ----------
     names : tuple of str, length D
-        Parameter names, in the order of the sample columns.
+        Parameter names, in the order of the sample columns, or the group
+        names (in order of first appearance) of a grouped problem.
     S1, S1_conf, ST, ST_conf : ndarray (D,)
         First-order and total-order indices and their interval half-widths.
     S2, S2_conf : ndarray (D, D) or None
@@ -148,8 +151,9 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
     Parameters
     ----------
     problem : dict
-        SALib problem: ``num_vars`` (int D >= 1) and ``names`` (D distinct
-        str). ``groups`` is not supported and must be absent or None.
+        SALib problem: ``num_vars`` (int >= 1) and ``names`` (distinct str),
+        and optionally ``groups`` (one group name per parameter; None for
+        none). D below is the number of parameters, or of groups.
     Y : array_like (N * (2D + 2),) or (N * (D + 2),)
         Model output in SALib's sampler order, any unit; the second length
         when ``calc_second_order=False``. Must be finite.
@@ -206,12 +210,16 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
 # --- validation -----------------------------------------------------------------
 
 def _check_problem(problem) -> tuple:
-    """Return the parameter names of a SALib problem dict, validated."""
+    """Return the names of a SALib problem dict's factors, validated.
+
+    The factors are the parameters, or with ``problem['groups']`` (one group
+    name per parameter) the distinct groups in order of first appearance, as
+    SALib's ``extract_group_names``: a grouped Saltelli sample moves a
+    group's columns together, so its output holds one AB (and BA) block per
+    group and the indices are the groups'.
+    """
     if not isinstance(problem, Mapping):
         raise TypeError(f"problem must be a dict, got {type(problem).__name__}")
-    if problem.get("groups") is not None:
-        raise ValueError("problem['groups'] is not supported by this analyser; "
-                         "remove it (or set it to None)")
     for key in ("num_vars", "names"):
         if key not in problem:
             raise ValueError(f"problem has no {key!r} entry")
@@ -224,7 +232,14 @@ def _check_problem(problem) -> tuple:
                          f"problem['num_vars'] is {D}")
     if len(set(names)) != D:
         raise ValueError(f"problem['names'] must be distinct, got {names}")
-    return names
+    groups = problem.get("groups")
+    if groups is None:
+        return names
+    if isinstance(groups, str) or len(groups) != D or not all(
+            isinstance(g, str) and g for g in groups):
+        raise ValueError(f"problem['groups'] must list one group name (str) per parameter "
+                         f"({D}), got {groups!r}")
+    return tuple(dict.fromkeys(groups))
 
 
 def _check_output(Y, D, *, calc_second_order) -> np.ndarray:
