@@ -79,10 +79,11 @@ POOL_ONLY = """
 import sys, time
 from spart_uq.runner import run_chunks
 from spart_uq.studies.config import load_study
-from spart_uq.studies.run import _evaluator, design_for
+from spart_uq.studies.methods import montecarlo
+from spart_uq.studies.methods._common import evaluator as _evaluator
 study = load_study(sys.argv[1])
 name, mdl, gain = study.variants[0]
-ev = _evaluator(study, mdl, gain, study.scenarios, design_for(study), study.settings["N"],
+ev = _evaluator(study, mdl, gain, study.scenarios, montecarlo.design(study), study.settings["N"],
                 study.chunk_rows)
 t0 = time.perf_counter()
 run_chunks(ev, ev.n_chunks, out_dir=sys.argv[2], fingerprint={"bench": 1},

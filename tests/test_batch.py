@@ -282,9 +282,9 @@ def test_edit_that_leaves_the_runs_alone_reuses_them(mc_reference, tmp_path):
 
 
 def test_report_says_what_the_figures_cover_and_what_a_rerun_did(tmp_path, monkeypatch):
-    from spart_uq.studies import run as run_module
-    whole = run_module.figure_sample
-    monkeypatch.setattr(run_module, "figure_sample", lambda f, n: whole(f, n, max_rows=100))
+    from spart_uq.studies.methods import _common
+    whole = _common.figure_sample
+    monkeypatch.setattr(_common, "figure_sample", lambda f, n: whole(f, n, max_rows=100))
     res = run(SOBOL, tmp_path / "s", jobs=1)
     text = res.report.read_text(encoding="utf-8")
     assert "shaded (the first 100 of the 512 runs)." in text
@@ -358,7 +358,7 @@ def chunk_folder(mc_reference, tmp_path):
 
 
 def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, chunk_folder):
-    from spart_uq.studies.run import SamplesAssembler
+    from spart_uq.runner.assemble import SamplesAssembler
     want = (mc_reference.out_dir / "samples.parquet").read_bytes()
     for order in ([3, 1, 0, 2], [0, 1, 2, 3], [2, 3, 1, 0]):
         with SamplesAssembler(chunk_folder, 4) as assembler:
@@ -371,7 +371,7 @@ def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, c
 
 def test_samples_assembly_stops_cleanly_on_an_error(chunk_folder):
     from spart_uq.runner import ExecutionError
-    from spart_uq.studies.run import SamplesAssembler
+    from spart_uq.runner.assemble import SamplesAssembler
     # the run fails after two chunks: no samples.parquet, no temporary file, the error is the run's
     with pytest.raises(RuntimeError, match="chunk 2 failed"):
         with SamplesAssembler(chunk_folder, 4) as assembler:
@@ -392,7 +392,7 @@ def test_samples_assembly_stops_cleanly_on_an_error(chunk_folder):
 
 def test_samples_assembly_that_cannot_write_names_the_file(chunk_folder):
     from spart_uq.runner import ExecutionError
-    from spart_uq.studies.run import SamplesAssembler
+    from spart_uq.runner.assemble import SamplesAssembler
     (chunk_folder / "samples.parquet.tmp").mkdir()        # the temporary file cannot be opened
     with pytest.raises(ExecutionError, match=r"cannot write .*samples\.parquet: "):
         with SamplesAssembler(chunk_folder, 4) as assembler:

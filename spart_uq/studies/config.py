@@ -9,18 +9,19 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .. import model
 from ..numerics import ENGINES, INPUTS, OUTPUTS, SPIN_LAWS
 from ..probability.distributions import Distribution, make_distribution
 from ..probability.gain import GAS_INPUTS, TWIN_DRAGS
+from .methods import REGISTRY
 
-METHODS = ("table1", "sobol", "morris", "montecarlo")
+#: The study methods, each a module of :mod:`.methods` (see its registry).
+METHODS = tuple(REGISTRY)
 #: The settings of each method that change its design, and so its model runs.
-DESIGN_KEYS = {"table1": (), "sobol": ("N", "second_order", "replicates"),
-               "morris": ("trajectories", "levels"), "montecarlo": ("N", "sampling")}
+DESIGN_KEYS = {name: m.design_keys for name, m in REGISTRY.items()}
 GAIN_OUTPUTS = ("G", "L_spin", "L_twin")
 ALLOWED_OUTPUTS = tuple(OUTPUTS) + GAIN_OUTPUTS
 ALL_INPUTS = INPUTS + GAS_INPUTS
@@ -32,15 +33,9 @@ TEST_MODELS = {"spart": (ALL_INPUTS, ALLOWED_OUTPUTS), "ishigami": (("x1", "x2",
 TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0, 304.2),
                4: (345.0, 61.2, 340.5), 5: (178.0, 122.4, 484.5), 6: (101.0, 42.0, 0.0)}
 
-METHOD_DEFAULTS = {
-    "sobol": {"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
-              "convergence": True, "replicates": 1},
-    "morris": {"trajectories": 20, "levels": 4, "num_resamples": 1000, "conf_level": 0.95},
-    "montecarlo": {"N": 10000, "sampling": "random", "conf_level": 0.95},
-    "table1": {},
-}
+METHOD_DEFAULTS = {name: m.defaults for name, m in REGISTRY.items()}
 SECTIONS = {"study", "model", "gain", "scenario", "fixed", "inputs", "run", "variants",
-            *METHOD_DEFAULTS}
+            *METHOD_DEFAULTS, *(sec for m in REGISTRY.values() for sec in m.sections)}
 
 
 class StudyError(ValueError):
@@ -156,9 +151,11 @@ def _build(raw, text, path):
     chunk_rows = _int(run, "chunk_rows", "run", 65536, lo=1)
     variants = _variants(raw.get("variants", []), mdl, gain)
     _gas_inputs_act(inputs, outputs, variants)
-    return Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
-                 tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
-                 text, path)
+    study = Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
+                  tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
+                  text, path)
+    parse = REGISTRY[method].parse
+    return replace(study, settings=parse(raw, study)) if parse is not None else study
 
 
 # -- sections ---------------------------------------------------------------
@@ -287,7 +284,11 @@ def _check_masses(s, inputs):
 
 
 def _settings(raw, method):
-    defaults = METHOD_DEFAULTS[method]
+    """The method's section with its defaults filled in, each value of its
+    default's type (and range, :attr:`.methods.Method.ranges`); the method's own
+    ``parse`` checks the rest once the study is built."""
+    m = REGISTRY[method]
+    defaults = m.defaults
     for other in METHOD_DEFAULTS:
         if other != method and other in raw:
             raise ValueError(f"{other}: section for method {other!r}, but study.method is "
@@ -300,21 +301,26 @@ def _settings(raw, method):
         if want is bool:
             out[k] = _bool(t, k, method, defaults[k])
         elif want is int:
-            out[k] = _int(t, k, method, defaults[k], lo=1)
+            lo, hi = m.ranges.get(k, (1, None))
+            out[k] = _int(t, k, method, defaults[k], lo=lo)
+            if hi is not None and out[k] > hi:
+                raise ValueError(f"{method}.{k}: must be <= {hi}; got {out[k]}")
         elif want is float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
-                raise ValueError(f"{method}.{k}: must be a number in (0, 1); got {v!r}")
-            out[k] = float(v)
+            out[k] = _float_in(v, f"{method}.{k}", *m.ranges.get(k, (0, 1)))
         else:
-            out[k] = _choice(t, k, ("random", "lhs"), method, defaults[k])
-    if method == "sobol" and (out["N"] < 16 or out["N"] & (out["N"] - 1)):
-        raise ValueError(f"sobol.N: must be a power of two >= 16 (Sobol' sequence); "
-                         f"got {out['N']}")
-    if method == "morris" and (out["levels"] < 2 or out["levels"] % 2):
-        raise ValueError(f"morris.levels: must be an even number >= 2; got {out['levels']}")
-    if method == "morris" and out["trajectories"] < 2:
-        raise ValueError(f"morris.trajectories: must be >= 2; got {out['trajectories']}")
+            out[k] = _choice(t, k, m.choices[k], method, defaults[k])
     return out
+
+
+def _float_in(v, where, lo, hi):
+    """A number strictly between ``lo`` and ``hi`` (None: unbounded)."""
+    inside = (isinstance(v, (int, float)) and not isinstance(v, bool) and v == v
+              and (lo is None or v > lo) and (hi is None or v < hi))
+    if not inside:
+        span = (f"in ({lo}, {hi})" if lo is not None and hi is not None
+                else f"> {lo}" if lo is not None else f"< {hi}")
+        raise ValueError(f"{where}: must be a number {span}; got {v!r}")
+    return float(v)
 
 
 def _variants(raw, mdl, gain):

@@ -15,6 +15,7 @@ import pandas as pd  # noqa: E402
 from ..probability.analysis import BOOTSTRAP_MAX, sobol_rows_per_base  # noqa: E402
 from . import figures as fg  # noqa: E402
 from .config import TABLE1_ROWS, canonical  # noqa: E402
+from .methods import REGISTRY  # noqa: E402
 from .table1 import PAPER, TOLERANCE  # noqa: E402
 
 PACKAGES = ("spart_uq", "numpy", "scipy", "SALib", "pandas", "seaborn", "joblib", "pyarrow")
@@ -65,8 +66,14 @@ def write_report(result):
     """Figures and report.md in result.out_dir; returns the report's path."""
     study, out = result.study, result.out_dir
     figs = _Figures(out)
-    parts = [f"# Study `{study.name}` ({study.method})", study.description or "", _settings(result)]
-    if study.method == "table1":
+    method = REGISTRY[study.method]
+    parts = [f"# Study `{study.name}` ({study.method})", study.description or ""]
+    if method.findings is not None:
+        parts += ["## Findings", "\n".join(f"- {f}" for f in method.findings(result))]
+    parts.append(_settings(result))
+    if method.report is not None:
+        parts += [section_markdown(sec) for sec in method.report(result)]
+    elif study.method == "table1":
         parts += _table1_section(result, figs)
     else:
         parts += _uq_sections(result, figs)
@@ -76,13 +83,21 @@ def write_report(result):
     return path
 
 
+def section_markdown(section):
+    """A :class:`~.methods.Section` as markdown: title, text, figures, tables."""
+    parts = [f"## {section.title}", section.text]
+    parts += [f"![{name}]({name})\n\n{caption}" for name, caption in section.figures]
+    parts += [f"{caption}\n\n{md_table(df)}" for caption, df in section.tables]
+    return "\n\n".join(p for p in parts if p)
+
+
 def _settings(result):
     s = result.study
     c = canonical(s)
     lines = ["## What was run", f"- study file: `{s.path}` (copied to `study.toml`)",
              f"- method: **{s.method}** {c['settings']}", f"- root seed: **{s.seed}**",
              f"- model options: {s.model}"]
-    if s.method != "table1":
+    if REGISTRY[s.method].chunked:
         lines += [f"- spin-gain twin: {s.gain} (twin: omega0 = 0, k_rot = 0, "
                   f"V_ent / (1 - {s.gain['spinup_speed_loss']}))",
                   f"- outputs analysed: {', '.join(s.outputs)}",

@@ -1,0 +1,135 @@
+"""What the chunked methods share: running each variant through the worker pool,
+reading the runs back, and the summary, status and band tables."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+
+from ...probability import analysis
+from ...runner import ExecutionError, iter_chunks, read_chunks, run_chunks
+from ...runner.assemble import SamplesAssembler
+from ..evaluate import Evaluator
+
+FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
+
+
+def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows):
+    """The chunk task of one variant of ``study`` over ``scenarios``."""
+    return Evaluator(tuple(study.names), tuple(study.inputs.values()), scenarios, mdl,
+                     gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
+                     study.test_model)
+
+
+def run_chunked(study, result, opts, design, analyse):
+    """Every variant of ``study`` on the unit ``design`` (None: plain Monte Carlo
+    drawn on demand), each analysed by ``analyse(study, folder, ev)`` into tables.
+
+    The base variant writes into the output folder, the others into
+    ``variants/<name>/``.
+    """
+    for k, (name, mdl, gain) in enumerate(study.variants):
+        folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
+        run_variant(study, name, mdl, gain, folder, result, opts, design, analyse)
+
+
+def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse):
+    n_design = design.shape[0] if design is not None else study.settings["N"]
+    ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows)
+    fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl,
+                   "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
+                   "chunk_rows": ev.chunk_rows}
+    t = time.perf_counter()
+    # samples.parquet is assembled in a thread while the chunks run (the chunks
+    # in index order, each once it is on disk); pyarrow releases the GIL
+    with SamplesAssembler(folder, ev.n_chunks) as assembler:
+        stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
+                           rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
+                           on_chunk=assembler.ready, **opts)
+        result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
+        result.runs[name] = stats
+        t = time.perf_counter()
+    tables = analyse(study, folder, ev)
+    result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
+    for key, df in tables.items():
+        write_csv(df, folder / f"{key}.csv")
+        result.tables[key if name == "base" else f"{name}/{key}"] = df
+    result.variants.append((name, mdl, gain, tables["summary"]))
+    if name == "base":
+        result.sample = figure_sample(folder, ev.n_chunks)
+
+
+def write_csv(df, path):
+    try:
+        df.to_csv(path, index=False)
+    except OSError as e:
+        raise ExecutionError(f"cannot write {path}: {e.strerror or e}") from None
+
+
+def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clusters=None,
+                    intervals=True):
+    """The tables of one variant: ``indices(study, data)`` (a dict of tables, if
+    given), then summary, band (several scenarios) and status_counts.
+
+    ``columns`` are read beside the outputs; ``group`` and ``clusters`` say which
+    runs are one independent unit for the summary's intervals
+    (:func:`~spart_uq.probability.analysis.summarize`).
+    """
+    s, out = study.settings, {}
+    band_cols = {"V_ent", "L_in", "L_tot"} | ({"G", "L_twin"} if study.needs_gain else set())
+    several = len(study.scenarios) > 1
+    cols = (set(study.outputs) | ({"scenario", "M_ch"} | band_cols if several else set())
+            | set(columns))
+    data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
+    if indices is not None:
+        out.update(indices(study, data))
+    out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
+                                                   conf_level=s.get("conf_level", 0.95),
+                                                   seed=study.seed, group=group,
+                                                   clusters=clusters, intervals=intervals)
+                                for o in study.outputs], ignore_index=True)
+    if several:
+        band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
+                                 if o in data])
+        rows = [sc.get("row") for sc in study.scenarios]
+        if all(r is not None for r in rows):   # scenario j is Table 1 row rows[j]
+            band.insert(1, "row", [rows[j] for j in band["scenario"]])
+        out["band"] = band
+    out["status_counts"] = status_counts(folder, ev.n_chunks)
+    return out
+
+
+def status_counts(folder, n_chunks):
+    """Runs per status, read chunk by chunk."""
+    counts = {}
+    for df in iter_chunks(folder, n_chunks, columns=["status"], verify=False):
+        for k, v in df["status"].value_counts(sort=False).items():  # on the categories
+            if v:
+                counts[str(k)] = counts.get(str(k), 0) + int(v)
+    return pd.DataFrame(sorted(counts.items(), key=lambda kv: -kv[1]),
+                        columns=["status", "count"])
+
+
+def figure_sample(folder, n_chunks, max_rows=FIGURE_ROWS):
+    """The first ``max_rows`` runs (all columns), for the figures."""
+    parts, n = [], 0
+    for df in iter_chunks(folder, n_chunks, verify=False):
+        parts.append(df)
+        n += len(df)
+        if n >= max_rows:
+            break
+    return pd.concat(parts, ignore_index=True).iloc[:max_rows]
+
+
+def band_table(data, outputs):
+    """5/50/95 % quantiles of each output per M_ch (one scenario per Table 1 row)."""
+    rows = []
+    for (scen, m_ch), g in data.groupby(["scenario", "M_ch"], sort=True):
+        for o in outputs:
+            v = g[o].to_numpy(float)
+            v = v[np.isfinite(v)]
+            if v.size:
+                q = np.quantile(v, [0.05, 0.5, 0.95])
+                rows.append((int(scen), float(m_ch), o, *q))
+    return pd.DataFrame(rows, columns=["scenario", "M_ch", "output", "q05", "q50", "q95"])

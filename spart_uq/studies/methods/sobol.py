@@ -1,0 +1,68 @@
+"""Method 'sobol': Saltelli's design and Sobol' indices of every output."""
+from __future__ import annotations
+
+import warnings
+
+from . import Method
+
+
+def design(study):
+    from ...probability.sampling import sobol_design
+    s = study.settings
+    return sobol_design(study.names, s["N"], second_order=s["second_order"], seed=study.seed,
+                        replicates=s["replicates"])
+
+
+def run(study, result, opts):
+    from . import _common
+    _common.run_chunked(study, result, opts, design(study), analyse)
+
+
+def analyse(study, folder, ev):
+    from ...probability.analysis import sobol_rows_per_base
+    from . import _common
+    # a Saltelli design's base points are the independent units: each with its
+    # 2d + 2 runs that share coordinates
+    group = sobol_rows_per_base(len(study.names), study.settings["second_order"])
+    return _common.analyse_variant(study, folder, ev, indices=indices, group=group)
+
+
+def indices(study, data):
+    """The indices (and convergence) tables of a Sobol' study's outputs.
+
+    A constant output gets indices 0 (SALib's rule) and the report says so
+    once; its RuntimeWarning, raised for every convergence step, is not shown.
+    """
+    import pandas as pd
+
+    from ...probability import analysis
+    s, idx, conv = study.settings, [], []
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Y is constant", category=RuntimeWarning)
+        for o in study.outputs:
+            Y = data[o].to_numpy()
+            kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
+                      seed=study.seed, replicates=s["replicates"])
+            idx.append(analysis.sobol_indices(study.names, Y, num_resamples=s["num_resamples"],
+                                              **kw))
+            if s["convergence"]:
+                conv.append(analysis.sobol_convergence(study.names, Y, n_base=s["N"], **kw))
+    out = {"indices": pd.concat(idx, ignore_index=True)}
+    if conv:
+        out["convergence"] = pd.concat(conv, ignore_index=True)
+    return out
+
+
+def parse(raw, study):
+    s = dict(study.settings)
+    if s["N"] < 16 or s["N"] & (s["N"] - 1):
+        raise ValueError(f"sobol.N: must be a power of two >= 16 (Sobol' sequence); got {s['N']}")
+    return s
+
+
+METHOD = Method(
+    name="sobol",
+    defaults={"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
+              "convergence": True, "replicates": 1},
+    design_keys=("N", "second_order", "replicates"),
+    run=run, parse=parse)
