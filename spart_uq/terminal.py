@@ -74,6 +74,10 @@ def main(argv=None):
         if st.recomputed_corrupt:
             print(f"spart-uq: warning: damaged chunk files {st.recomputed_corrupt} of "
                   f"'{name}' were recomputed", file=sys.stderr)
+        if getattr(st, "recomputed_foreign", None):
+            print(f"spart-uq: warning: chunk files {st.recomputed_foreign} of '{name}' "
+                  "belonged to another chunk or run (copied or swapped) and were recomputed",
+                  file=sys.stderr)
     print(f"report: {res.report}")
     return 0
 

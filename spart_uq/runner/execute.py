@@ -15,7 +15,7 @@ from tqdm import tqdm
 from .dask_pool import dask_pool, require_dask
 from .errors import ExecutionError
 from .pools import LokyPool, SequentialPool, WorkerDied
-from .store import chunk_state, chunks_dir, folder_lock, prepare_folder, write_chunk
+from .store import ChunkPlace, chunk_state, chunks_dir, folder_lock, prepare_folder, write_chunk
 
 __all__ = ["BACKENDS", "RunStats", "check_pool_options", "run_chunks"]
 
@@ -36,6 +36,9 @@ class RunStats:
         Chunks found complete on disk and not recomputed.
     recomputed_corrupt : list of int
         Chunks found damaged or partial on disk and computed again, ascending.
+    recomputed_foreign : list of int
+        Chunks found intact but out of place (their sidecar names another chunk
+        index, row range or run: copied or swapped files) and computed again.
     retried : list of int
         Chunks computed a second time, each alone, because a worker process died
         while they were on it (loky cannot tell which chunk killed a worker, so
@@ -52,6 +55,7 @@ class RunStats:
     computed: list[int] = field(default_factory=list)
     reused: int = 0
     recomputed_corrupt: list[int] = field(default_factory=list)
+    recomputed_foreign: list[int] = field(default_factory=list)
     retried: list[int] = field(default_factory=list)
     seconds: float = 0.0
     backend: str = ""
@@ -125,27 +129,30 @@ def run_chunks(
     _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk)
     start = time.perf_counter()
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    place = ChunkPlace.of(fingerprint, rows_per_chunk)
     with folder_lock(out_dir):
         prepare_folder(out_dir, fingerprint, fresh=fresh)
-        states = [chunk_state(out_dir, i) for i in range(n_chunks)]
+        states = [chunk_state(out_dir, i, place) for i in range(n_chunks)]
         missing = [i for i, s in enumerate(states) if s != "done"]
         stats = RunStats(
             n_chunks=n_chunks,
             reused=n_chunks - len(missing),
             recomputed_corrupt=[i for i, s in enumerate(states) if s == "corrupt"],
+            recomputed_foreign=[i for i, s in enumerate(states) if s == "foreign"],
         )
         if on_chunk is not None:
             for i, s in enumerate(states):
                 if s == "done":
                     on_chunk(i)
         if missing:
-            with _open_pool(backend, scheduler, min(workers, len(missing)), out_dir) as pool:
+            with _open_pool(backend, scheduler, min(workers, len(missing)), out_dir,
+                            place) as pool:
                 stats.backend, stats.jobs = pool.name, pool.workers
                 with tqdm(
                     total=n_chunks, initial=stats.reused, desc=desc, unit="chunk",
                     disable=not progress, file=sys.stderr, dynamic_ncols=True,
                 ) as bar:
-                    recorder = _Recorder(out_dir, bar, rows_per_chunk, on_chunk)
+                    recorder = _Recorder(out_dir, bar, rows_per_chunk, on_chunk, place)
                     stats.retried = _execute(pool, task, missing, recorder)
             stats.computed = sorted(recorder.done)
     stats.seconds = time.perf_counter() - start
@@ -155,8 +162,9 @@ def run_chunks(
 class _Recorder:
     """Writes finished chunks and advances the progress bar."""
 
-    def __init__(self, out_dir, bar, rows_per_chunk: int | None, on_chunk=None):
+    def __init__(self, out_dir, bar, rows_per_chunk: int | None, on_chunk=None, place=None):
         self.out_dir = out_dir
+        self.place = place
         self.bar = bar
         self.rows_per_chunk = rows_per_chunk
         self.on_chunk = on_chunk
@@ -166,7 +174,7 @@ class _Recorder:
     def store(self, i: int, data: bytes | None) -> None:
         """Write chunk ``i`` (atomically; None: a worker stored it already) and count it."""
         if data is not None:
-            write_chunk(self.out_dir, i, data)
+            write_chunk(self.out_dir, i, data, self.place)
         self.done.add(i)
         if self.on_chunk is not None:
             self.on_chunk(i)
@@ -214,7 +222,8 @@ def _retry(pool, task: Callable, i: int, out_dir) -> bytes | None:
 
 
 @contextlib.contextmanager
-def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir) -> Iterator:
+def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir,
+               place=None) -> Iterator:
     """The pool for ``backend`` with ``workers`` processes, closed on exit.
 
     Local loky workers share this machine's disk and store their chunks
@@ -225,9 +234,9 @@ def _open_pool(backend: str, scheduler: str | None, workers: int, out_dir) -> It
         with dask_pool(scheduler=scheduler, workers=workers) as pool:
             yield pool
     elif workers == 1:
-        yield SequentialPool(store_in=out_dir)
+        yield SequentialPool(store_in=out_dir, place=place)
     else:
-        yield LokyPool(workers, store_in=out_dir)
+        yield LokyPool(workers, store_in=out_dir, place=place)
 
 
 def check_pool_options(jobs, backend, scheduler) -> None:

@@ -91,13 +91,14 @@ def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
     return i, encode_chunk(task(i), i)
 
 
-def compute_and_store(task: Callable, i: int, out_dir) -> tuple[int, None]:
-    """Evaluate, encode and store chunk ``i`` atomically from the worker itself.
+def compute_and_store(task: Callable, i: int, out_dir, place=None) -> tuple[int, None]:
+    """Evaluate, encode and store chunk ``i`` atomically from the worker itself
+    (``place``: where it belongs, :class:`~spart_uq.runner.store.ChunkPlace`).
 
     Saves the parent the transfer, checksum and write of every chunk, which on
     a 2-core machine took CPU from the workers.  Returns ``(i, None)``.
     """
-    store_chunk(out_dir, i, task(i))
+    store_chunk(out_dir, i, task(i), place)
     return i, None
 
 
@@ -111,17 +112,18 @@ class SequentialPool:
     name = "sequential"
     workers = 1
 
-    def __init__(self, store_in):
+    def __init__(self, store_in, place=None):
         self.store_in = store_in  # folder the chunks are stored in
+        self.place = place        # where they belong (ChunkPlace), for their sidecars
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
         """Yield ``(i, None)`` for each index in order, once the chunk is stored."""
         for i in indices:
-            yield compute_and_store(task, i, self.store_in)
+            yield compute_and_store(task, i, self.store_in, self.place)
 
     def run_isolated(self, task: Callable, i: int) -> None:  # pragma: no cover
         """Not reachable: a sequential run never sees a worker die."""
-        return compute_and_store(task, i, self.store_in)[1]
+        return compute_and_store(task, i, self.store_in, self.place)[1]
 
 
 class LokyPool:
@@ -133,16 +135,19 @@ class LokyPool:
         Number of worker processes, >= 2 (with 1, joblib would run in-process).
     store_in : path
         Folder the workers store their chunks in themselves.
+    place : ChunkPlace, optional
+        Where the chunks belong (written into their sidecars).
     """
 
     name = "loky"
 
-    def __init__(self, workers: int, store_in):
+    def __init__(self, workers: int, store_in, place=None):
         self.workers = max(int(workers), 2)
         self.store_in = store_in
+        self.place = place
 
     def _call(self, task, i):
-        return joblib.delayed(compute_and_store)(task, i, self.store_in)
+        return joblib.delayed(compute_and_store)(task, i, self.store_in, self.place)
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
         """Yield ``(i, None)`` as chunks are stored; see the module docstring."""

@@ -4,7 +4,8 @@ Layout under ``out_dir``::
 
     chunks/manifest.json            {"format": 1, "fingerprint": {...}}
     chunks/chunk-000000.parquet     one chunk's table (index not stored)
-    chunks/chunk-000000.sha256      "<sha256 hex>  chunk-000000.parquet" (sha256sum format)
+    chunks/chunk-000000.sha256      "<sha256 hex>  chunk-000000.parquet" (sha256sum format),
+                                    then "# place: ..." (the chunk's place, :class:`ChunkPlace`)
 
 Every file is written atomically (temporary file in the same folder, then
 ``os.replace``; no fsync, see :func:`_atomic_write`), and the checksum only after
@@ -28,6 +29,7 @@ import os
 import secrets
 import shutil
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -44,6 +46,7 @@ except ImportError:  # pragma: no cover
 __all__ = [
     "CHUNKS_DIR",
     "MANIFEST_NAME",
+    "ChunkPlace",
     "checksum_path",
     "chunk_path",
     "chunk_state",
@@ -62,6 +65,7 @@ MANIFEST_NAME = "manifest.json"
 _FORMAT = 1
 _TMP_MARK = ".tmp-"
 _HASH_BLOCK = 1 << 20  # bytes read at a time when hashing a file
+_SIDECAR_MAX = 4096    # bytes: a larger .sha256 file is not ours (never read whole)
 
 
 def chunks_dir(out_dir: str | os.PathLike) -> Path:
@@ -77,6 +81,55 @@ def chunk_path(out_dir: str | os.PathLike, i: int) -> Path:
 def checksum_path(parquet: Path) -> Path:
     """Checksum sidecar (``.sha256``) belonging to a chunk's parquet file."""
     return parquet.with_suffix(".sha256")
+
+
+@dataclass(frozen=True)
+class ChunkPlace:
+    """Where a chunk belongs: its run (the manifest's fingerprint), index and rows.
+
+    Its line in the checksum sidecar binds the chunk's bytes to their place, so a
+    chunk file copied from another index or another run (or two chunks swapped)
+    fails the check and is recomputed, though its own checksum matches (GH issue 20).
+
+    Parameters
+    ----------
+    run_sha256 : str
+        SHA-256 of the run's fingerprint, as stored in the manifest (sorted JSON).
+    rows_per_chunk : int or None
+        Rows per chunk; with it the sidecar names the chunk's row range.
+    n_rows : int or None
+        Rows of the whole run (the fingerprint's ``n_runs``), which ends the last range.
+    """
+
+    run_sha256: str
+    rows_per_chunk: int | None = None
+    n_rows: int | None = None
+
+    @classmethod
+    def of(cls, fingerprint: dict, rows_per_chunk: int | None = None) -> "ChunkPlace":
+        """The place of a run's chunks, from its fingerprint."""
+        text = json.dumps(json.loads(json.dumps(fingerprint)), sort_keys=True)
+        n = fingerprint.get("n_runs")
+        n = n if isinstance(n, int) and not isinstance(n, bool) else None
+        return cls(hashlib.sha256(text.encode()).hexdigest(), rows_per_chunk, n)
+
+    def line(self, i: int) -> str:
+        """The sidecar's second line for chunk ``i``."""
+        rows = ""
+        if self.rows_per_chunk:
+            start = i * self.rows_per_chunk
+            stop = start + self.rows_per_chunk
+            stop = min(stop, self.n_rows) if self.n_rows is not None else stop
+            rows = f" rows {start}-{stop}"
+        return f"# place: chunk {i}{rows} of run {self.run_sha256}"
+
+
+def _sidecar(digest: str, path: Path, i: int, place: ChunkPlace | None) -> bytes:
+    """Text of a chunk's checksum file: sha256sum's line, then the place line."""
+    text = f"{digest}  {path.name}\n"
+    if place is not None:
+        text += place.line(i) + "\n"
+    return text.encode()
 
 
 def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
@@ -105,7 +158,8 @@ def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
     return sink.getvalue()
 
 
-def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame) -> None:
+def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame,
+                place: ChunkPlace | None = None) -> None:
     """Encode chunk ``i`` straight into its file, then write its SHA-256 sidecar.
 
     Used where the chunk is computed on this machine (loky workers, a run in
@@ -114,7 +168,8 @@ def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame) -> None
     10^5-row chunk ~40 ms of page faults (40 new chunks of a study: 86 -> 45 ms
     each to encode, hash and write).
     Atomic and with the same errors as :func:`write_chunk`; TypeError as
-    :func:`encode_chunk`.
+    :func:`encode_chunk`.  ``place``: where the chunk belongs (written into the
+    sidecar; see :class:`ChunkPlace`).
     """
     arrow = _arrow_table(table, i)
     path = chunk_path(out_dir, i)
@@ -124,7 +179,7 @@ def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame) -> None
         pq.write_table(arrow, _HashingWriter(fh, digest), **parquet_options(arrow.schema))
 
     _write_file(path, encode_into)
-    _write_file(checksum_path(path), f"{digest.hexdigest()}  {path.name}\n".encode())
+    _write_file(checksum_path(path), _sidecar(digest.hexdigest(), path, i, place))
 
 
 class _HashingWriter(io.RawIOBase):
@@ -166,8 +221,10 @@ def parquet_options(schema):
     return {"compression": "lz4", "use_dictionary": few, "write_statistics": keep}
 
 
-def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes | pa.Buffer) -> None:
-    """Store the encoded chunk ``i``, then its SHA-256 sidecar, both atomically.
+def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes | pa.Buffer,
+                place: ChunkPlace | None = None) -> None:
+    """Store the encoded chunk ``i``, then its SHA-256 sidecar (with ``place``),
+    both atomically.
 
     Raises
     ------
@@ -178,34 +235,51 @@ def write_chunk(out_dir: str | os.PathLike, i: int, data: bytes | pa.Buffer) -> 
     path = chunk_path(out_dir, i)
     _write_file(path, data)
     digest = hashlib.sha256(data).hexdigest()
-    _write_file(checksum_path(path), f"{digest}  {path.name}\n".encode())
+    _write_file(checksum_path(path), _sidecar(digest, path, i, place))
 
 
-def chunk_state(out_dir: str | os.PathLike, i: int) -> str:
+def chunk_state(out_dir: str | os.PathLike, i: int, place: ChunkPlace | None = None) -> str:
     """State of chunk ``i`` on disk.
+
+    Parameters
+    ----------
+    place : ChunkPlace, optional
+        Where chunk ``i`` belongs; without it only the checksum is checked.
 
     Returns
     -------
     str
-        ``"done"`` (parquet and sidecar present, checksum matches), ``"missing"``
-        (neither file present) or ``"corrupt"`` (anything else: a lone file, a
-        checksum mismatch, an unreadable file).
+        ``"done"`` (parquet and sidecar present, checksum matches, and the sidecar
+        names ``place``), ``"missing"`` (neither file present), ``"foreign"`` (intact,
+        but the sidecar names another chunk or run, or none: copied or swapped
+        files, or written by a spart_uq before sidecars had places) or
+        ``"corrupt"`` (anything else: a lone file, a checksum mismatch, an
+        unreadable file).
     """
     path = chunk_path(out_dir, i)
     sidecar = checksum_path(path)
     if not path.exists() and not sidecar.exists():
         return "missing"
     try:
-        expected = sidecar.read_text(encoding="ascii").split()[0]
+        if sidecar.stat().st_size > _SIDECAR_MAX:
+            return "corrupt"
+        lines = sidecar.read_text(encoding="ascii").splitlines()
+        expected = lines[0].split()[0]
         actual = file_sha256(path)
     except (OSError, IndexError, UnicodeDecodeError):
         return "corrupt"
-    return "done" if actual == expected else "corrupt"
+    if actual != expected:
+        return "corrupt"
+    if place is not None and lines[1:2] != [place.line(i)]:
+        return "foreign"
+    return "done"
 
 
-def completed_chunks(out_dir: str | os.PathLike, n_chunks: int) -> list[int]:
-    """Indices ``0 <= i < n_chunks`` whose chunk is complete and intact on disk."""
-    return [i for i in range(n_chunks) if chunk_state(out_dir, i) == "done"]
+def completed_chunks(out_dir: str | os.PathLike, n_chunks: int,
+                     place: ChunkPlace | None = None) -> list[int]:
+    """Indices ``0 <= i < n_chunks`` whose chunk is complete and intact on disk
+    (and, given ``place``, in its place)."""
+    return [i for i in range(n_chunks) if chunk_state(out_dir, i, place) == "done"]
 
 
 def file_sha256(path: Path) -> str:
