@@ -26,8 +26,13 @@ INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
 
 def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, seed,
-                  replicates=1):
+                  replicates=1, conf_method="bootstrap"):
     """Tidy S1/ST(/S2) table for one output of a Saltelli design (see sobol_analysis).
+
+    ``conf_method`` (R = 1): "bootstrap", SALib's ``num_resamples`` resamples of
+    the base points, or "asymptotic", the delta-method interval of the same
+    estimators (:mod:`.sobol_asymptotic`), its normal limit at a thousandth of
+    the cost.  Both treat the base points as independent draws.
 
     ``replicates`` R > 1: Y holds R independently scrambled designs of equal
     size, stacked (:func:`~.sampling.sobol_design`).  Each index is then the
@@ -48,20 +53,21 @@ def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, 
              for Yr in _replicate_blocks(Y, replicates)], conf_level)
     res = sobol_analysis.analyze(unit_problem(names), np.asarray(Y, float),
                                  calc_second_order=second_order, num_resamples=num_resamples,
-                                 conf_level=conf_level, seed=bootstrap_rng(seed, 1))
+                                 conf_level=conf_level, seed=bootstrap_rng(seed, 1),
+                                 conf_method=conf_method)
     df = res.to_df()
     df.insert(0, "output", output)
     return df[INDEX_COLUMNS]
 
 
 def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_base,
-                      num_resamples=200, steps=4, replicates=1):
+                      num_resamples=200, steps=4, replicates=1, conf_method="bootstrap"):
     """S1 and ST on the first N/2^k base points of the design, k = steps-1 .. 0.
 
     SALib's Saltelli design is laid out base point by base point, so a prefix
     of N' (2d + 2) rows is itself the design of N'.  ``replicates`` R > 1:
     the same on each of R stacked designs of n_base base points, combined as
-    in :func:`sobol_indices`.
+    in :func:`sobol_indices`.  ``conf_method`` as there.
     """
     if replicates > 1:
         return _over_replicates(
@@ -76,7 +82,8 @@ def sobol_convergence(names, Y, *, output, second_order, conf_level, seed, n_bas
         if n < 16:
             continue
         df = sobol_indices(names, Y[:n * per], output=output, second_order=second_order,
-                           num_resamples=num_resamples, conf_level=conf_level, seed=seed)
+                           num_resamples=num_resamples, conf_level=conf_level, seed=seed,
+                           conf_method=conf_method)
         df = df[df["index"].isin(["S1", "ST"])].assign(N=n)
         rows.append(df)
     return pd.concat(rows, ignore_index=True)[["output", "parameter", "index", "N", "value", "conf"]]

@@ -1,4 +1,4 @@
-"""Sobol' sensitivity indices from a Saltelli sample, with bootstrap intervals.
+"""Sobol' sensitivity indices from a Saltelli sample, with bootstrap or asymptotic intervals.
 
 A fast re-implementation of :func:`SALib.analyze.sobol.analyze` (SALib 1.6).
 The point estimates use SALib's estimators on SALib's normalised output, so
@@ -27,6 +27,11 @@ drop-in replacement for the call: options are keyword-only, the default
 intervals), ``print_to_console`` and ``parallel`` are not accepted, and the
 result is a :class:`SobolResult` (:func:`to_salib_dict` gives SALib's dict).
 
+``conf_method="asymptotic"`` gives the delta-method intervals of the same
+estimators instead (:mod:`.sobol_asymptotic`, the normal limit of the
+bootstrap, as OpenTURNS's asymptotic intervals): no resampling, a few passes
+over the sample.
+
 Memory: the resampling rows take ``4 * N * num_resamples`` bytes (int32);
 the working arrays of one block of replicates take at most ``_BLOCK_BYTES``.
 
@@ -52,7 +57,12 @@ import numpy as np
 import pandas as pd
 from scipy.stats import norm
 
-__all__ = ["SobolResult", "analyze", "to_salib_dict"]
+from . import sobol_asymptotic
+
+__all__ = ["CONF_METHODS", "SobolResult", "analyze", "to_salib_dict"]
+
+#: How :func:`analyze` computes its intervals.
+CONF_METHODS = ("bootstrap", "asymptotic")
 
 _EPS = np.finfo(float).eps  # SALib's threshold for a zero variance or range
 _BLOCK_BYTES = 64 * 2**20  # bound on the working arrays of one bootstrap block [bytes]
@@ -60,11 +70,12 @@ _BLOCK_BYTES = 64 * 2**20  # bound on the working arrays of one bootstrap block 
 
 @dataclass(frozen=True, eq=False)
 class SobolResult:
-    """Sobol' indices of one model output, with bootstrap confidence intervals.
+    """Sobol' indices of one model output, with confidence intervals.
 
     All indices are fractions of the output variance [-]. A ``*_conf`` value
-    is the half-width of the ``conf_level`` interval, ``z * std(ddof=1)`` of
-    the bootstrap estimates (NaN when ``num_resamples == 1``).
+    is the half-width of the ``conf_level`` interval: ``z * std(ddof=1)`` of
+    the bootstrap estimates (NaN when ``num_resamples == 1``), or with
+    ``conf_method == "asymptotic"`` ``z`` times the delta-method standard error.
 
     Attributes
     ----------
@@ -79,13 +90,15 @@ class SobolResult:
     conf_level : float
         Confidence level of the intervals, in (0, 1).
     num_resamples : int
-        Number of bootstrap replicates.
+        Number of bootstrap replicates (0 for asymptotic intervals).
     seed : int or sequence of int or None
         Entropy of the root ``SeedSequence`` of the resampling (the seed
         itself for an integer seed); None when a ``Generator`` was passed.
     S1_resamples, ST_resamples : ndarray (num_resamples, D) or None
         Bootstrap estimates (SALib's ``S1_conf_all``, ``ST_conf_all``) when
-        ``keep_resamples=True``, else None.
+        ``keep_resamples=True`` (bootstrap), else None.
+    conf_method : {"bootstrap", "asymptotic"}
+        How the intervals were computed.
     """
 
     names: tuple
@@ -100,6 +113,7 @@ class SobolResult:
     seed: object = None
     S1_resamples: np.ndarray | None = None
     ST_resamples: np.ndarray | None = None
+    conf_method: str = "bootstrap"
 
     def to_df(self) -> pd.DataFrame:
         """Tidy table, one row per index.
@@ -145,7 +159,8 @@ def to_salib_dict(result: SobolResult) -> dict:
 
 
 def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
-            conf_level=0.95, seed=None, keep_resamples=False) -> SobolResult:
+            conf_level=0.95, seed=None, keep_resamples=False,
+            conf_method="bootstrap") -> SobolResult:
     """Sobol' indices of ``Y`` sampled by ``SALib.sample.sobol.sample``.
 
     Parameters
@@ -167,6 +182,11 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
         Seed of the bootstrap; a Generator is used (and advanced) as is.
     keep_resamples : bool, optional
         Store the bootstrap estimates of S1 and ST in the result.
+    conf_method : {"bootstrap", "asymptotic"}, optional
+        "bootstrap" (default): SALib's, ``num_resamples`` replicates.
+        "asymptotic": delta-method intervals (:mod:`.sobol_asymptotic`);
+        ``num_resamples``, ``seed`` and ``keep_resamples`` are then not used
+        (the seed is still checked and recorded).
 
     Returns
     -------
@@ -175,12 +195,17 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
     names = _check_problem(problem)
     D = len(names)
     Y = _check_output(Y, D, calc_second_order=calc_second_order)
-    _check_options(num_resamples=num_resamples, conf_level=conf_level)
+    _check_options(num_resamples=num_resamples, conf_level=conf_level,
+                   conf_method=conf_method)
     rng, root_seed = _as_generator(seed)
 
     A, B, AB, BA = _separate_output_values(_normalise(Y), D, calc_second_order)
     N = A.size
     S1, ST, S2 = _point_estimates(A, B, AB, BA)
+    z = norm.ppf(0.5 + conf_level / 2)
+    if conf_method == "asymptotic":
+        return _asymptotic_result(A, B, AB, BA, (S1, ST, S2), z, names=names,
+                                  conf_level=conf_level, seed=root_seed)
 
     # Same draw as SALib: column b of r holds the rows of replicate b.
     r = rng.integers(N, size=(N, num_resamples), dtype=_index_dtype(N))
@@ -191,7 +216,6 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
                       "as SALib does.", RuntimeWarning, stacklevel=2)
     S1_b, ST_b, S2_b = _bootstrap_estimates(A, B, AB, BA, r, flat=spread <= _EPS)
 
-    z = norm.ppf(0.5 + conf_level / 2)
     S1_conf, ST_conf = _conf(S1_b, z), _conf(ST_b, z)
     if spread == 0.0:  # SALib's `var_diff` rule, applied to S1 and ST only
         S1_conf, ST_conf = np.zeros(D), np.zeros(D)
@@ -205,6 +229,25 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
         num_resamples=int(num_resamples), seed=root_seed,
         S1_resamples=S1_b if keep_resamples else None,
         ST_resamples=ST_b if keep_resamples else None)
+
+
+def _asymptotic_result(A, B, AB, BA, estimates, z, *, names, conf_level, seed):
+    """The SobolResult of :func:`analyze` with delta-method intervals."""
+    S1, ST, S2 = estimates
+    D = len(names)
+    spread = float(np.ptp(np.r_[A, B]))
+    if spread <= _EPS:
+        warnings.warn("Y is constant over the A and B rows; those indices are set to 0, "
+                      "as SALib does.", RuntimeWarning, stacklevel=3)
+    # zero half-widths where the pooled variance is <= eps (the indices are 0 there)
+    S1_conf, ST_conf, S2_pairs = sobol_asymptotic.half_widths(A, B, AB, BA, z, _pair_chunks)
+    S2_conf = None
+    if S2 is not None:
+        S2_conf = np.full((D, D), np.nan)
+        S2_conf[np.triu_indices(D, 1)] = S2_pairs
+    return SobolResult(names=names, S1=S1, S1_conf=S1_conf, ST=ST, ST_conf=ST_conf,
+                       S2=S2, S2_conf=S2_conf, conf_level=float(conf_level),
+                       num_resamples=0, seed=seed, conf_method="asymptotic")
 
 
 # --- validation -----------------------------------------------------------------
@@ -263,8 +306,11 @@ def _check_output(Y, D, *, calc_second_order) -> np.ndarray:
     return Y
 
 
-def _check_options(*, num_resamples, conf_level) -> None:
-    """Validate the bootstrap options of :func:`analyze`."""
+def _check_options(*, num_resamples, conf_level, conf_method="bootstrap") -> None:
+    """Validate the interval options of :func:`analyze`."""
+    if conf_method not in CONF_METHODS:
+        raise ValueError(f"conf_method must be one of {', '.join(map(repr, CONF_METHODS))}, "
+                         f"got {conf_method!r}")
     if (isinstance(num_resamples, bool)
             or not isinstance(num_resamples, numbers.Integral)
             or num_resamples < 1):
