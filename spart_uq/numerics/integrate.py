@@ -36,6 +36,35 @@ def rk4(rhs, s0, s1, y0, n):
     return y
 
 
+def legendre_gauss(s):
+    """Gauss-Legendre nodes and weights on [-1, 1], the same bits on every machine.
+
+    numpy's ``leggauss`` starts from the eigenvalues of a companion matrix, whose
+    last bits depend on the LAPACK build and the processor; the solver's
+    numbers, and the generated kernels' constants, would then differ between
+    machines and between the workers of a cluster.  Newton's iteration on the
+    three-term recurrence uses elementwise arithmetic only, so its fixed point
+    is the same everywhere; it is run from the classical cosine guesses until no
+    node moves.
+    """
+    k = np.arange(1, s + 1)
+    x = np.cos(np.pi * (k - 0.25) / (s + 0.5))[::-1].copy()
+    for _ in range(100):
+        p0, p1 = np.ones_like(x), x.copy()
+        for n in range(2, s + 1):
+            p0, p1 = p1, ((2 * n - 1) * x * p1 - (n - 1) * p0) / n
+        dp = s * (x * p1 - p0) / (x * x - 1.0)      # P_s' from P_s and P_{s-1}
+        new = x - p1 / dp
+        if np.array_equal(new, x):
+            break
+        x = new
+    p0, p1 = np.ones_like(x), x.copy()
+    for n in range(2, s + 1):
+        p0, p1 = p1, ((2 * n - 1) * x * p1 - (n - 1) * p0) / n
+    dp = s * (x * p1 - p0) / (x * x - 1.0)
+    return x, 2.0 / ((1.0 - x * x) * dp * dp)
+
+
 def gauss_collocation(s):
     """Gauss-Legendre collocation on [0, 1] with ``s`` nodes: (c, A, b).
 
@@ -44,7 +73,7 @@ def gauss_collocation(s):
     k-th Lagrange basis polynomial -- the Butcher tableau of the s-stage Gauss
     method, so that y(c_j) = y0 + h sum_k A[j, k] f_k.
     """
-    x, w = np.polynomial.legendre.leggauss(s)
+    x, w = legendre_gauss(s)
     c, b = 0.5 * (x + 1.0), 0.5 * w
     A = np.empty((s, s))
     for k in range(s):
