@@ -92,6 +92,18 @@ def test_form_exact_on_linear_normal():
     assert dp["importance"].sum() == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize("method", ["hlrf", "slsqp"])
+def test_form_both_searches_agree(method):
+    U1, L = Distribution("uniform", (0.0, 1.0)), Distribution("lognormal", (0.0, 0.25))
+    res = F.form(lambda X: 2.2 - X[:, 0] - X[:, 1], [U1, L], method=method)
+    assert res.converged and method.upper()[:5] in res.message.upper() or method == "hlrf"
+    assert res.beta == pytest.approx(1.5798336504488377, rel=1e-6)
+    res = F.form(linear_g(3.0, [1.0, 2.0]), [NORMAL] * 2, method=method, u0=[0.5, 0.5])
+    assert res.beta == pytest.approx(3.0, abs=1e-7)
+    with pytest.raises(ValueError, match="method"):
+        F.form(linear_g(3.0, [1.0]), [NORMAL], method="newton")
+
+
 def test_form_physical_units_through_the_inputs_ppf():
     # X ~ Normal(10, 2): failure X >= 16 is u >= 3; the design point is x = 16
     res = F.form(lambda X: 16.0 - X[:, 0], [Distribution("normal", (10.0, 2.0))])

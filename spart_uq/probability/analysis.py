@@ -145,7 +145,7 @@ def _require_finite(output, Y):
 
 
 def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, group=1,
-              intervals=True, clusters=None):
+              intervals=True, clusters=None, indicator=False):
     """Statistics of one output: n, mean, sd, 5/50/95 % quantiles with intervals.
 
     Point values are taken on every finite value.  Intervals, for independent
@@ -164,7 +164,8 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     label of each value's independent unit, e.g. the design row of each run
     where several scenarios share one design (their runs of a row are alike).
     ``intervals=False`` (values that are no sample of a distribution, such as
-    a Morris design's grid) gives NaN low and high.
+    a Morris design's grid) gives NaN low and high.  ``indicator``: the values are
+    an event's 0/1 indicator; a row ``P`` gives its probability with Wilson's interval.
     Returns a tidy DataFrame: output, statistic, value, low, high.
     """
     v = np.asarray(values, float)
@@ -200,17 +201,18 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     else:
         ci = _asymptotic(v, qs, z, point)
     rows += [(output, k, point[k], *ci.get(k, (np.nan, np.nan))) for k in point]
-    if output == "G":
-        for name, hit in (("P(8%<=G<=10%)", (v >= GAIN_BAND[0]) & (v <= GAIN_BAND[1])),
-                          ("P(G<0)", v < 0)):
-            p = hit.mean()
-            if not intervals:
-                ci_p = (np.nan, np.nan)
-            elif clustered:
-                ci_p = _wilson(p, _effective_n(hit, labels), z)
-            else:
-                ci_p = _wilson(p, v.size, z)
-            rows.append((output, name, p, *ci_p))
+    probabilities = ((("P(8%<=G<=10%)", (v >= GAIN_BAND[0]) & (v <= GAIN_BAND[1])),
+                      ("P(G<0)", v < 0)) if output == "G" else
+                     (("P", v == 1.0),) if indicator else ())
+    for name, hit in probabilities:
+        p = hit.mean()
+        if not intervals:
+            ci_p = (np.nan, np.nan)
+        elif clustered:
+            ci_p = _wilson(p, _effective_n(hit, labels), z)
+        else:
+            ci_p = _wilson(p, v.size, z)
+        rows.append((output, name, p, *ci_p))
     return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
 
 

@@ -75,8 +75,8 @@ def _value_and_gradient(g_u, u, h):
     return g[0], (g[1:d + 1] - g[d + 1:]) / (2 * h)
 
 
-def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3):
-    """FORM by improved HL-RF on a vectorised limit-state function.
+def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3, method="hlrf"):
+    """FORM by improved HL-RF (or SLSQP) on a vectorised limit-state function.
 
     Parameters
     ----------
@@ -88,6 +88,10 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3):
     tol : float -- convergence on the step |u_k+1 - u_k| and on |g(u*)| / |g(0)|.
     max_iter : int -- iterations before giving up (the result then says so).
     h : float -- finite-difference step in standard normal units.
+    method : {'hlrf', 'slsqp'} -- improved HL-RF, or scipy's SLSQP minimising |u|^2 / 2
+        subject to g(u) = 0 (the same gradients).  HL-RF zigzags, converging linearly,
+        where two inputs' transforms are curved alike (uniform inputs); SLSQP's
+        quasi-Newton steps do not.
 
     Returns
     -------
@@ -95,8 +99,15 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3):
     """
     d = len(dists)
     names = tuple(names) if names is not None else tuple(f"x{j}" for j in range(d))
+    if method not in ("hlrf", "slsqp"):
+        raise ValueError(f"method: must be 'hlrf' or 'slsqp'; got {method!r}")
     g_u = lambda U: g(to_physical(U, dists))  # noqa: E731
     u = np.zeros(d) if u0 is None else np.asarray(u0, float).copy()
+    if method == "slsqp":
+        u, gv, grad, g0_sign, converged, it, evals, message = _slsqp(g_u, u, tol, max_iter, h)
+        if u0 is not None:   # beta's sign is g's at the origin, not at the start
+            g0_sign = np.sign(g_u(np.zeros((1, d)))[0])
+        return _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message)
     gv, grad = _value_and_gradient(g_u, u, h)
     evals, scale = 2 * d + 1, max(abs(gv), 1e-300)
     g0_sign = np.sign(gv) if u0 is None else np.sign(g_u(np.zeros((1, d)))[0])
@@ -130,8 +141,46 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3):
             break
     else:
         message = f"did not converge in {max_iter} iterations (|g| = {abs(gv):.3g})"
+    return _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message)
+
+
+def _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message):
+    """The FormResult at the last iterate: beta signed by g(0), alpha from the gradient."""
     norm = np.linalg.norm(grad)
-    alpha = -grad / norm if norm > 0 and np.all(np.isfinite(grad)) else np.full(d, np.nan)
+    alpha = (-grad / norm if norm > 0 and np.all(np.isfinite(grad))
+             else np.full(len(dists), np.nan))
     beta = float(np.linalg.norm(u) * (g0_sign if g0_sign != 0 else 1.0))
     return FormResult(names, beta, float(stats.norm.cdf(-beta)), u,
                       to_physical(u, dists)[0], alpha, float(gv), converged, it, evals, message)
+
+
+def _slsqp(g_u, u0, tol, max_iter, h):
+    """min |u|^2 / 2 subject to g(u) = 0 by SLSQP; value and gradient from one batched call."""
+    from scipy.optimize import minimize
+    cache, count = {}, [0]
+
+    def vg(u):
+        key = u.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _value_and_gradient(g_u, np.asarray(u, float), h)
+            count[0] += 2 * u.size + 1
+        return cache[key]
+    g0, grad0 = vg(u0)
+    scale = max(abs(g0), 1e-300)
+    # the constraint scaled to order one, so that SLSQP's tolerance is relative
+    res = minimize(lambda u: 0.5 * u @ u, u0, jac=lambda u: u, method="SLSQP",
+                   constraints={"type": "eq", "fun": lambda u: vg(u)[0] / scale,
+                                "jac": lambda u: vg(u)[1] / scale},
+                   options={"maxiter": max_iter, "ftol": tol**2})
+    u = np.asarray(res.x, float)
+    gv, grad = vg(u)
+    finite = np.isfinite(gv) and np.all(np.isfinite(grad))
+    converged = bool(res.success) and finite and abs(gv) < max(np.sqrt(tol) * scale, 1e-12)
+    if not finite:
+        message = "the model gave no value (NaN) at an iterate: no design point"
+    elif converged:
+        message = f"converged in {res.nit} iterations (SLSQP)"
+    else:
+        message = f"did not converge (SLSQP: {res.message}; |g| = {abs(gv):.3g})"
+    return u, gv, grad, np.sign(g0), converged, int(res.nit), count[0], message

@@ -16,6 +16,7 @@ from .. import model
 from ..numerics import ENGINES, INPUTS, OUTPUTS, SPIN_LAWS
 from ..probability.distributions import Distribution, make_distribution
 from ..probability.gain import GAS_INPUTS, TWIN_DRAGS
+from .events import parse_events
 from .methods import REGISTRY
 
 #: The study methods, each a module of :mod:`.methods` (see its registry).
@@ -34,7 +35,7 @@ TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0,
                4: (345.0, 61.2, 340.5), 5: (178.0, 122.4, 484.5), 6: (101.0, 42.0, 0.0)}
 
 METHOD_DEFAULTS = {name: m.defaults for name, m in REGISTRY.items()}
-SECTIONS = {"study", "model", "gain", "scenario", "fixed", "inputs", "run", "variants",
+SECTIONS = {"study", "model", "gain", "scenario", "fixed", "inputs", "run", "variants", "events",
             *METHOD_DEFAULTS, *(sec for m in REGISTRY.values() for sec in m.sections)}
 
 
@@ -63,6 +64,7 @@ class Study:
     test_model: str = "spart"  # or 'ishigami' (see TEST_MODELS)
     source: str = field(default="", repr=False)
     path: str = ""
+    events: dict = field(default_factory=dict)  # name -> events.Event, in file order
 
     @property
     def names(self):
@@ -85,7 +87,11 @@ class Study:
             "needs_gain": self.needs_gain, "model": self.model, "gain": self.gain,
             "scenarios": self.scenarios, "fixed": self.fixed,
             "inputs": {k: [d.name, [float(v) for v in d.params]] for k, d in self.inputs.items()},
-            "design": {k: self.settings[k] for k in DESIGN_KEYS[self.method]}}, default=str))
+            "design": {k: self.settings[k] for k in DESIGN_KEYS[self.method]},
+            # events add columns to the runs; left out when there are none, so that
+            # the runs of a file without events keep their fingerprint
+            **({"events": {k: e.spec() for k, e in self.events.items()}} if self.events
+               else {})}, default=str))
 
     def fingerprint(self):
         """SHA-256 of :meth:`run_spec`: what the chunks of a resumed run must match."""
@@ -128,10 +134,11 @@ def _build(raw, text, path):
     outputs = st.get("outputs", ["L_tot", "G"] if method != "table1" else [])
     if not isinstance(outputs, list) or not all(isinstance(o, str) for o in outputs):
         raise TypeError(f"study.outputs: must be a list of names; got {outputs!r}")
+    events = _events(raw, outputs, test_model, allowed_out)
     for o in outputs:
-        if o not in allowed_out:
+        if o not in allowed_out and o not in events:
             raise ValueError(f"study.outputs: unknown output {o!r}; allowed: "
-                             f"{', '.join(allowed_out)}")
+                             f"{', '.join((*allowed_out, *events))}")
     if method != "table1" and not outputs:
         raise ValueError("study.outputs: name at least one output to analyse")
     mdl = _model(_table(raw, "model"), "model")
@@ -153,12 +160,24 @@ def _build(raw, text, path):
     _gas_inputs_act(inputs, outputs, variants)
     study = Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
                   tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
-                  text, path)
+                  text, path, events)
     parse = REGISTRY[method].parse
     return replace(study, settings=parse(raw, study)) if parse is not None else study
 
 
 # -- sections ---------------------------------------------------------------
+
+def _events(raw, outputs, test_model, allowed_out):
+    """The file's [events.NAME] (see :mod:`.events`): on outputs the study computes,
+    the spin gain's only when study.outputs asks for one of them."""
+    if test_model != "spart":
+        computed = allowed_out
+    else:
+        gain = any(o in GAIN_OUTPUTS for o in outputs)
+        computed = tuple(o for o in ALLOWED_OUTPUTS
+                         if o != "status" and (gain or o not in GAIN_OUTPUTS))
+    return parse_events(_table(raw, "events"), computed, allowed_out)
+
 
 def _model(t, where):
     _keys(t, {"spin", "engine", "v_opt", "gravity"}, where)
@@ -307,6 +326,12 @@ def _settings(raw, method):
                 raise ValueError(f"{method}.{k}: must be <= {hi}; got {out[k]}")
         elif want is float:
             out[k] = _float_in(v, f"{method}.{k}", *m.ranges.get(k, (0, 1)))
+        elif defaults[k] is None:   # not a scalar (design.values): checked by the method's parse
+            out[k] = v
+        elif k not in m.choices:    # a free name (reliability.event): checked by its parse
+            if not isinstance(v, str):
+                raise TypeError(f"{method}.{k}: must be a string; got {v!r}")
+            out[k] = v
         else:
             out[k] = _choice(t, k, m.choices[k], method, defaults[k])
     return out
@@ -420,5 +445,7 @@ def canonical(study):
         "name": study.name, "method": study.method, "seed": study.seed,
         "outputs": study.outputs, "model": study.model, "gain": study.gain,
         "scenarios": study.scenarios, "inputs": {k: d.describe() for k, d in study.inputs.items()},
-        "settings": study.settings}, default=str))
+        "settings": study.settings,
+        **({"events": {k: e.describe() for k, e in study.events.items()}} if study.events
+           else {})}, default=str))
 

@@ -20,6 +20,7 @@ class Evaluator:
     whose rows are drawn on demand (:func:`~spart_uq.probability.sampling.random_rows`;
     they are not stored as ``u_`` columns, being a function of the seed alone).
     Run j uses scenario j // n_design and design row j % n_design.
+    ``events`` (:class:`~.events.Event`) add their 0/1 columns after the outputs.
     """
 
     names: tuple
@@ -33,6 +34,7 @@ class Evaluator:
     n_design: int
     chunk_rows: int
     test_model: str = "spart"
+    events: tuple = ()
 
     @property
     def n_runs(self):
@@ -58,9 +60,11 @@ class Evaluator:
             parts.append(self._evaluate(int(s_idx), sel, u))
         return pd.concat(parts, ignore_index=True)
 
-    def _evaluate(self, s_idx, runs, u):
+    def outputs_at(self, s_idx, values):
+        """The model's table (outputs, then events) at input ``values`` (name -> (n,)
+        physical values) of scenario ``s_idx``: what a run computes, for callers
+        that choose their own points (FORM, subset simulation)."""
         scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
-        values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
         inputs = {**scen, **values}
         if self.test_model == "ishigami":
             res = ishigami(values)
@@ -69,6 +73,14 @@ class Evaluator:
         else:
             res = simulate({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
                            **self.model)
+        for e in self.events:
+            res[e.name] = e.indicator(res[e.output].to_numpy())
+        return res
+
+    def _evaluate(self, s_idx, runs, u):
+        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
+        values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
+        res = self.outputs_at(s_idx, values)
         head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
         if self.design is not None:  # the unit-cube point, to re-analyse with SALib
             head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})

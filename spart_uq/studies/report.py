@@ -77,6 +77,8 @@ def write_report(result):
         parts += _table1_section(result, figs)
     else:
         parts += _uq_sections(result, figs)
+        from .methods._rsa import rsa_sections   # the events' regional sensitivity, if any
+        parts += [section_markdown(sec) for sec in rsa_sections(result)]
     parts += ["## Figures", figs.markdown(), _environment(result)]
     path = out / "report.md"
     path.write_text("\n\n".join(p for p in parts if p) + "\n", encoding="utf-8")

@@ -76,9 +76,10 @@ class Section:
     tables: list = field(default_factory=list)
 
 
-from . import montecarlo, morris, sobol, table1  # noqa: E402  (they import Method)
+from . import design, montecarlo, morris, reliability, sobol, table1  # noqa: E402  (they import Method)
 
-REGISTRY = {m.name: m for m in (table1.METHOD, sobol.METHOD, morris.METHOD, montecarlo.METHOD)}
+REGISTRY = {m.name: m for m in (table1.METHOD, sobol.METHOD, morris.METHOD, montecarlo.METHOD,
+                                 reliability.METHOD, design.METHOD)}
 
 
 def get(name):

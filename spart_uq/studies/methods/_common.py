@@ -19,7 +19,7 @@ def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows):
     """The chunk task of one variant of ``study`` over ``scenarios``."""
     return Evaluator(tuple(study.names), tuple(study.inputs.values()), scenarios, mdl,
                      gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
-                     study.test_model)
+                     study.test_model, tuple(study.events.values()))
 
 
 def run_chunked(study, result, opts, design, analyse):
@@ -87,7 +87,8 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
     out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
                                                    conf_level=s.get("conf_level", 0.95),
                                                    seed=study.seed, group=group,
-                                                   clusters=clusters, intervals=intervals)
+                                                   clusters=clusters, intervals=intervals,
+                                                   indicator=o in study.events)
                                 for o in study.outputs], ignore_index=True)
     if several:
         band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")

@@ -24,7 +24,12 @@ def analyse(study, folder, ev):
     # several scenarios reuse one design (run j takes row j % n_design): a row's
     # runs across the scenarios are one independent unit
     clusters = np.arange(ev.n_runs) % ev.n_design if len(study.scenarios) > 1 else None
-    return _common.analyse_variant(study, folder, ev, clusters=clusters)
+    tables = _common.analyse_variant(study, folder, ev, clusters=clusters)
+    from ._rsa import rsa_table
+    rsa = rsa_table(study, folder, ev.n_chunks)   # the events' regional sensitivity
+    if rsa is not None:
+        tables["rsa"] = rsa
+    return tables
 
 
 METHOD = Method(

@@ -1,0 +1,173 @@
+"""Method 'design': P(success) as a curve over a design variable, and the smallest
+value that reaches a target probability.
+
+``[design]``: ``variable`` (M_ch, M0, V_ent or any input not uncertain in the
+file), ``values`` (a list, or ``{low, high, n}``), ``event`` (the success, an
+event of the file), ``target`` (e.g. 0.95), ``N`` (runs per value),
+``conf_level``.  Every value sees the same N draws of the uncertain inputs
+(common random numbers: run j of every value takes design row j), so the
+curve's steps are the design's, not sampling noise.  Each variant gets its
+curve; design_curve.csv and required.csv in the output folder hold all of
+them, with a ``variant`` column.
+"""
+from __future__ import annotations
+
+import time
+
+from . import Method, Section
+
+
+def parse(raw, study):
+    from ... import model
+    from ...probability.reliability import grid_values
+    from ..config import ALL_INPUTS
+    s = dict(study.settings)
+    t = raw.get("design", {})
+    var = s["variable"]
+    if var not in ALL_INPUTS:
+        raise ValueError(f"design.variable: {var!r} is not an input; allowed: "
+                         f"{', '.join(ALL_INPUTS)}")
+    if var in study.inputs:
+        raise ValueError(f"design.variable: {var!r} is also an uncertain input; the design "
+                         "variable takes the listed values, remove [inputs." + var + "]")
+    if "values" not in t:
+        raise ValueError("design.values: missing; a list of values or {low, high, n}")
+    values = grid_values(t["values"], "design.values")
+    for v in values:
+        try:
+            model._check_range(var, float(v))
+        except ValueError as e:
+            raise ValueError(f"design.values: {e}") from None
+    _check_masses(study, var, values)
+    if s["event"] not in study.events:
+        known = ", ".join(study.events) or "none: add [events.NAME]"
+        raise ValueError(f"design.event: {s['event']!r} is not an event of the file; "
+                         f"events: {known}")
+    if len(study.scenarios) > 1:
+        raise ValueError("scenario.rows: method 'design' takes one scenario; use 'row'")
+    s["values"] = [float(v) for v in values]
+    return s
+
+
+def _check_masses(study, var, values):
+    """M_ch < M0 at every design value, over the inputs' whole support."""
+    from ... import model
+    if var not in ("M_ch", "M0"):
+        return
+    scen = study.scenarios[0]
+
+    def extreme(k, which):
+        if k in study.inputs:
+            return study.inputs[k].ppf([0.0, 1.0])[which]
+        return scen.get(k, model.NOMINAL[k])
+    for v in values:
+        m_ch = v if var == "M_ch" else extreme("M_ch", 1)
+        m0 = v if var == "M0" else extreme("M0", 0)
+        if not m_ch < m0:
+            raise ValueError(f"design.values: at {var} = {v:g}, M_ch = {m_ch:g} kg is not "
+                             f"below M0 = {m0:g} kg (the propellant is part of the mass)")
+
+
+def scenarios(study):
+    """One scenario per design value: the study's scenario with the variable set."""
+    s = study.settings
+    base = {k: v for k, v in study.scenarios[0].items()}
+    return tuple({**base, s["variable"]: v} for v in s["values"])
+
+
+def run(study, result, opts):
+    import pandas as pd
+
+    from . import _common
+    curves, required = [], []
+    for k, (name, mdl, gain) in enumerate(study.variants):
+        folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
+        t = time.perf_counter()
+        curve, req = run_variant(study, name, mdl, gain, folder, result, opts)
+        result.timings[f"{name}: design curve [s]"] = time.perf_counter() - t
+        curves.append(curve.assign(variant=name))
+        required.append({"variant": name, **req})
+    curve = pd.concat(curves, ignore_index=True)
+    curve = curve[["variant", *[c for c in curve.columns if c != "variant"]]]
+    req = pd.DataFrame(required)
+    base = req["value"].iloc[0]
+    req.insert(req.columns.get_loc("high") + 1, "minus_base", req["value"] - base)
+    for key, df in (("design_curve", curve), ("required", req)):
+        _common.write_csv(df, result.out_dir / f"{key}.csv")
+        result.tables[key] = df
+
+
+def run_variant(study, name, mdl, gain, folder, result, opts):
+    """The curve (DataFrame) and the required value (dict) of one variant."""
+    import numpy as np
+
+    from ...probability import reliability as rel
+    from ...runner import read_chunks, run_chunks
+    from .reliability import _EventTask, evaluator_for
+    s = study.settings
+    event = study.events[s["event"]]
+    ev = evaluator_for(study, mdl, gain, scenarios(study), s["N"])
+    task = _EventTask(ev, ["scenario", event.output, event.name])
+    fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl,
+                   "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
+                   "chunk_rows": ev.chunk_rows, "columns": list(task.columns)}
+    t = time.perf_counter()
+    result.runs[name] = run_chunks(task, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
+                                   rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
+                                   **opts)
+    result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
+    data = read_chunks(folder, ev.n_chunks, columns=["scenario", event.name], verify=False)
+    hits = np.bincount(data["scenario"].to_numpy(),
+                       weights=(data[event.name].to_numpy() == 1.0), minlength=len(s["values"]))
+    curve = rel.design_curve(s["values"], hits.astype(np.int64), s["N"],
+                             conf_level=s["conf_level"])
+    return curve, rel.required_value(curve, s["target"])
+
+
+def findings(result):
+    """Sentences from required.csv: the value each variant needs, and the difference."""
+    s = result.study.settings
+    event = result.study.events[s["event"]]
+    out = []
+    for _, r in result.tables["required"].iterrows():
+        if not r["reached"]:
+            out.append(f"{r['variant']}: P({event.describe()}) does not reach {s['target']:g} "
+                       f"on the grid ({r['note']}).")
+            continue
+        diff = "" if r["variant"] == "base" or r["minus_base"] != r["minus_base"] else (
+            f"; {r['minus_base']:+.3g} against base")
+        out.append(f"{r['variant']}: P({event.describe()}) >= {s['target']:g} needs "
+                   f"{s['variable']} = {r['value']:.4g} ({r['low']:.4g} - {r['high']:.4g} from "
+                   f"the curve's {s['conf_level']:.0%} band){diff}.")
+    return out
+
+
+def report(result):
+    from ..figures import save_figure
+    from ..figures.reliability import plot_design_curve
+    s = result.study.settings
+    event = result.study.events[s["event"]]
+    ax = plot_design_curve(result.tables["design_curve"], s["target"],
+                           required=result.tables["required"], variable=s["variable"])
+    ax.set_ylabel(f"P({event.describe()}) [-]")
+    save_figure(ax, result.out_dir / "design_curve.png")
+    text = (f"Each of the {len(s['values'])} values of {s['variable']} is run on the same "
+            f"{s['N']:,} draws of the uncertain inputs (common random numbers). The band is "
+            f"each value's Clopper-Pearson {s['conf_level']:.0%} interval. The required value "
+            "is where the curve crosses the target, read linearly between grid values; its "
+            "interval runs from where the upper band crosses it to where the lower band does.")
+    return [Section(f"Design: {s['variable']} for P({event.describe()}) >= {s['target']:g}",
+                    text=text,
+                    figures=[("design_curve.png", "P(success) against the design variable, "
+                              "with its band, the target (dashed) and the required values "
+                              "(dotted).")],
+                    tables=[("required.csv", result.tables["required"]),
+                            ("design_curve.csv", result.tables["design_curve"])])]
+
+
+METHOD = Method(
+    name="design",
+    defaults={"variable": "M_ch", "values": None, "event": "", "target": 0.95, "N": 100_000,
+              "conf_level": 0.95},
+    design_keys=("variable", "values", "event", "N"),
+    parse=parse, run=run, report=report, findings=findings)
