@@ -112,20 +112,26 @@ def openturns_time(study):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, nargs="+", default=[2, 1])
     ap.add_argument("--no-openturns", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        secs, res = ours(reliability_text(), tmp, "rel", args.jobs)
-        row = res.tables["reliability"].iloc[0]
-        print(f"reliability, jobs={args.jobs}: P_f = {row['p_f']:.4g} ({row['low']:.3g} - "
-              f"{row['high']:.3g}), c.o.v. {row['cov']:.3f}, {int(row['n_runs']):,} runs in "
-              f"{secs:.2f} s (goal < 10 s); {row['n_runs'] / secs / 1e6:.2f} M runs/s")
-        dsecs, dres = ours(design_text(), tmp, "design", args.jobs)
-        req = dres.tables["required"].iloc[0]
-        print(f"design curve, jobs={args.jobs}: 20 values x 100,000 runs in {dsecs:.2f} s "
-              f"(goal < 10 s); M_ch required {req['value']:.2f} kg "
-              f"({req['low']:.2f} - {req['high']:.2f})")
+        phase = {}
+        for jobs in args.jobs:
+            secs, res = ours(reliability_text(), tmp, "rel", jobs)
+            row = res.tables["reliability"].iloc[0]
+            phase[jobs] = res.timings["base: model runs [s]"]
+            print(f"reliability, jobs={jobs}: P_f = {row['p_f']:.4g} ({row['low']:.3g} - "
+                  f"{row['high']:.3g}), c.o.v. {row['cov']:.3f}, {int(row['n_runs']):,} runs; "
+                  f"whole command {secs:.2f} s (goal < 10 s on 2 cores), model-run phase "
+                  f"{phase[jobs]:.2f} s ({row['n_runs'] / phase[jobs] / 1e6:.2f} M runs/s)")
+        for jobs in args.jobs:
+            dsecs, dres = ours(design_text(), tmp, "design", jobs)
+            req = dres.tables["required"].iloc[0]
+            print(f"design curve, jobs={jobs}: 20 values x 100,000 runs; whole command "
+                  f"{dsecs:.2f} s (goal < 10 s), model-run phase "
+                  f"{dres.timings['base: model runs [s]']:.2f} s; M_ch required "
+                  f"{req['value']:.2f} kg ({req['low']:.2f} - {req['high']:.2f})")
         if args.no_openturns:
             return
         try:
@@ -135,8 +141,10 @@ def main():
             return
         ot_secs, p, n = openturns_time(res.study)
         print(f"openturns ProbabilitySimulationAlgorithm, one process: P_f = {p:.4g}, "
-              f"{n:,} runs in {ot_secs:.2f} s; ratio openturns / ours = {ot_secs / secs:.2f}, "
-              f"per run {(ot_secs / n) / (secs / row['n_runs']):.2f}")
+              f"{n:,} runs in {ot_secs:.2f} s ({n / ot_secs / 1e6:.2f} M runs/s)")
+        for jobs, t in phase.items():
+            print(f"  openturns time / our model-run phase, jobs={jobs}: {ot_secs / t:.2f} "
+                  f"(per run: {(ot_secs / n) / (t / row['n_runs']):.2f})")
 
 
 if __name__ == "__main__":

@@ -46,10 +46,13 @@ row = 2
 [events.reach]
 output = "L_tot"
 min = 150.0
+[events.reach_140]
+output = "L_tot"
+min = 140.0
 [design]
 variable = "M_ch"
 values = {values}
-event = "reach"
+event = ["reach", "reach_140"]
 target = {target}
 N = 4000
 [run]
@@ -149,14 +152,17 @@ def test_design_curve_study(tmp_path):
     res = run_study(path, out=tmp_path / "out", jobs=2, progress=False)
     curve = pd.read_csv(tmp_path / "out" / "design_curve.csv")
     req = pd.read_csv(tmp_path / "out" / "required.csv")
-    assert list(curve.columns) == ["variant", "value", "n_runs", "successes", "p", "low", "high"]
-    for _, c in curve.groupby("variant"):
+    assert list(curve.columns) == ["variant", "event", "value", "n_runs", "successes", "p",
+                                   "low", "high"]
+    for _, c in curve.groupby(["variant", "event"]):
         # common random numbers: more propellant never loses a success
         assert np.all(np.diff(c["successes"]) >= 0)
-    base, nospin = req.set_index("variant").loc["base"], req.set_index("variant").loc["no_spin"]
+    r = req.set_index(["variant", "event"])
+    base, nospin = r.loc[("base", "reach")], r.loc[("no_spin", "reach")]
     assert 10 < base["low"] <= base["value"] <= base["high"] < 50
     assert nospin["value"] > base["value"]   # spin (constant, the paper's) saves propellant
-    assert nospin["minus_base"] == pytest.approx(nospin["value"] - base["value"])
+    assert nospin["minus_first"] == pytest.approx(nospin["value"] - base["value"])
+    assert r.loc[("base", "reach_140"), "value"] < base["value"]   # a shallower goal, less
     assert base["value"] == pytest.approx(GOLDEN_REQUIRED, rel=1e-9)
     assert (tmp_path / "out" / "design_curve.png").is_file()
     again = run_study(path, out=tmp_path / "again", jobs=1, progress=False)
@@ -199,6 +205,10 @@ def test_event_in_sobol_study(tmp_path):
      "events.short: min must be <= max"),
     (lambda t: t.replace('outputs = ["short"]', 'outputs = ["short", "later"]'),
      "study.outputs: unknown output 'later'"),
+    (lambda t: t.replace("max_runs = 100000", "max_runs = 10"), "reliability.max_runs: must be >= 1000"),
+    (lambda t: t + "\n[events.x]\nmax = 1.0\n", "events.x.output: missing"),
+    (lambda t: t.replace("target_cov = 0.1", "target_cov = 0.1\nmethod = \"form\""),
+     "reliability.method: must be one of mc, subset"),
 ])
 def test_bad_reliability_files(tmp_path, capsys, edit, msg):
     path = write(tmp_path, edit(RELIABILITY.format(depth=120.0, cov=0.1, max_runs=100000)))
@@ -212,11 +222,16 @@ def test_bad_reliability_files(tmp_path, capsys, edit, msg):
 @pytest.mark.parametrize("edit,msg", [
     (lambda t: t.replace("target = 0.95", "target = 1.5"), "design.target: must be a number in (0, 1)"),
     (lambda t: t.replace("target = 0.95", "target = 0.0"), "design.target: must be a number in (0, 1)"),
-    (lambda t: t.replace('event = "reach"', 'event = "far"'), "design.event: 'far' is not an event"),
+    (lambda t: t.replace('event = ["reach", "reach_140"]', 'event = "far"'),
+     "design.event: 'far' is not an event"),
+    (lambda t: t.replace('event = ["reach", "reach_140"]', 'event = ["reach", "reach"]'),
+     "design.event: an event is named twice"),
     (lambda t: t.replace("n = 9", "n = 1"), "design.values.n: must be an int >= 2"),
     (lambda t: t.replace("high = 50.0", "high = 600.0"), "design.values: at M_ch = 600"),
     (lambda t: t.replace('variable = "M_ch"', 'variable = "F0"'),
      "design.variable: 'F0' is also an uncertain input"),
+    (lambda t: t.replace("row = 2", "row = 2\n[fixed]\nM_ch = 3.0"),
+     "design.variable: 'M_ch' is also in [fixed]"),
 ])
 def test_bad_design_files(tmp_path, capsys, edit, msg):
     text = edit(DESIGN.format(values="{ low = 10.0, high = 50.0, n = 9 }", target=0.95))
@@ -225,6 +240,13 @@ def test_bad_design_files(tmp_path, capsys, edit, msg):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and msg in err[0], err
     assert not out.exists()
+
+
+def test_check_command_accepts_the_methods(tmp_path, capsys):
+    for i, text in enumerate((RELIABILITY.format(depth=120.0, cov=0.1, max_runs=100000),
+                              DESIGN.format(values="[10.0, 20.0]", target=0.9))):
+        assert main(["check", str(write(tmp_path, text, f"{i}.toml"))]) == 0
+    assert capsys.readouterr().out.count(": ok (") == 2
 
 
 def test_shipped_studies_parse():

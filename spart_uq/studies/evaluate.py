@@ -21,6 +21,8 @@ class Evaluator:
     they are not stored as ``u_`` columns, being a function of the seed alone).
     Run j uses scenario j // n_design and design row j % n_design.
     ``events`` (:class:`~.events.Event`) add their 0/1 columns after the outputs.
+    ``columns``, if given, are the only columns of a chunk (``scenario`` and any
+    output or event): for methods that read back a few columns of many runs.
     """
 
     names: tuple
@@ -35,6 +37,7 @@ class Evaluator:
     chunk_rows: int
     test_model: str = "spart"
     events: tuple = ()
+    columns: tuple = ()
 
     @property
     def n_runs(self):
@@ -81,6 +84,9 @@ class Evaluator:
         scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
         values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
         res = self.outputs_at(s_idx, values)
+        if self.columns:   # skips the inputs' columns and the concatenation
+            return pd.DataFrame({c: (np.full(runs.size, s_idx, np.int32) if c == "scenario"
+                                     else res[c].to_numpy()) for c in self.columns})
         head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
         if self.design is not None:  # the unit-cube point, to re-analyse with SALib
             head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})

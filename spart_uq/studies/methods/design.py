@@ -3,12 +3,12 @@ value that reaches a target probability.
 
 ``[design]``: ``variable`` (M_ch, M0, V_ent or any input not uncertain in the
 file), ``values`` (a list, or ``{low, high, n}``), ``event`` (the success, an
-event of the file), ``target`` (e.g. 0.95), ``N`` (runs per value),
-``conf_level``.  Every value sees the same N draws of the uncertain inputs
+event of the file, or a list of events: a curve each), ``target`` (e.g. 0.95),
+``N`` (runs per value), ``conf_level``.  Every value sees the same N draws of the uncertain inputs
 (common random numbers: run j of every value takes design row j), so the
-curve's steps are the design's, not sampling noise.  Each variant gets its
-curve; design_curve.csv and required.csv in the output folder hold all of
-them, with a ``variant`` column.
+curve's steps are the design's, not sampling noise.  Each variant and event
+gets its curve; design_curve.csv and required.csv in the output folder hold
+all of them, with ``variant`` and ``event`` columns.
 """
 from __future__ import annotations
 
@@ -30,6 +30,9 @@ def parse(raw, study):
     if var in study.inputs:
         raise ValueError(f"design.variable: {var!r} is also an uncertain input; the design "
                          "variable takes the listed values, remove [inputs." + var + "]")
+    if var in study.fixed:
+        raise ValueError(f"design.variable: {var!r} is also in [fixed]; the design variable "
+                         "takes the listed values, remove it there")
     if "values" not in t:
         raise ValueError("design.values: missing; a list of values or {low, high, n}")
     values = grid_values(t["values"], "design.values")
@@ -39,14 +42,27 @@ def parse(raw, study):
         except ValueError as e:
             raise ValueError(f"design.values: {e}") from None
     _check_masses(study, var, values)
-    if s["event"] not in study.events:
-        known = ", ".join(study.events) or "none: add [events.NAME]"
-        raise ValueError(f"design.event: {s['event']!r} is not an event of the file; "
-                         f"events: {known}")
+    s["events"] = _event_names(s["event"], study.events)
     if len(study.scenarios) > 1:
         raise ValueError("scenario.rows: method 'design' takes one scenario; use 'row'")
     s["values"] = [float(v) for v in values]
     return s
+
+
+def _event_names(spec, events):
+    """design.event as a list of event names (a name, or a list of names)."""
+    if spec is None:
+        raise ValueError("design.event: missing; name the success event (or a list of events)")
+    names = [spec] if isinstance(spec, str) else spec
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise TypeError(f"design.event: an event's name or a list of names; got {spec!r}")
+    for n in names:
+        if n not in events:
+            known = ", ".join(events) or "none: add [events.NAME]"
+            raise ValueError(f"design.event: {n!r} is not an event of the file; events: {known}")
+    if len(set(names)) != len(names):
+        raise ValueError("design.event: an event is named twice")
+    return names
 
 
 def _check_masses(study, var, values):
@@ -83,80 +99,94 @@ def run(study, result, opts):
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
         t = time.perf_counter()
-        curve, req = run_variant(study, name, mdl, gain, folder, result, opts)
+        for event, (curve, req) in run_variant(study, name, mdl, gain, folder, result,
+                                               opts).items():
+            curves.append(curve.assign(variant=name, event=event))
+            required.append({"variant": name, "event": event, **req})
         result.timings[f"{name}: design curve [s]"] = time.perf_counter() - t
-        curves.append(curve.assign(variant=name))
-        required.append({"variant": name, **req})
     curve = pd.concat(curves, ignore_index=True)
-    curve = curve[["variant", *[c for c in curve.columns if c != "variant"]]]
+    curve = curve[["variant", "event", *[c for c in curve.columns
+                                         if c not in ("variant", "event")]]]
     req = pd.DataFrame(required)
-    base = req["value"].iloc[0]
-    req.insert(req.columns.get_loc("high") + 1, "minus_base", req["value"] - base)
+    first = req["value"].iloc[0]   # the base variant's first event
+    req.insert(req.columns.get_loc("high") + 1, "minus_first", req["value"] - first)
     for key, df in (("design_curve", curve), ("required", req)):
         _common.write_csv(df, result.out_dir / f"{key}.csv")
         result.tables[key] = df
 
 
 def run_variant(study, name, mdl, gain, folder, result, opts):
-    """The curve (DataFrame) and the required value (dict) of one variant."""
+    """event name -> (curve DataFrame, required-value dict) of one variant."""
     import numpy as np
 
     from ...probability import reliability as rel
     from ...runner import read_chunks, run_chunks
-    from .reliability import _EventTask, evaluator_for
+    from .reliability import evaluator_for
     s = study.settings
-    event = study.events[s["event"]]
-    ev = evaluator_for(study, mdl, gain, scenarios(study), s["N"])
-    task = _EventTask(ev, ["scenario", event.output, event.name])
+    events = s["events"]
+    ev = evaluator_for(study, mdl, gain, scenarios(study), s["N"],
+                       columns=("scenario", *events))
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl,
                    "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
-                   "chunk_rows": ev.chunk_rows, "columns": list(task.columns)}
+                   "chunk_rows": ev.chunk_rows, "columns": list(ev.columns)}
     t = time.perf_counter()
-    result.runs[name] = run_chunks(task, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
+    result.runs[name] = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
                                    rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
                                    **opts)
     result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
-    data = read_chunks(folder, ev.n_chunks, columns=["scenario", event.name], verify=False)
-    hits = np.bincount(data["scenario"].to_numpy(),
-                       weights=(data[event.name].to_numpy() == 1.0), minlength=len(s["values"]))
-    curve = rel.design_curve(s["values"], hits.astype(np.int64), s["N"],
-                             conf_level=s["conf_level"])
-    return curve, rel.required_value(curve, s["target"])
+    data = read_chunks(folder, ev.n_chunks, columns=["scenario", *events], verify=False)
+    out = {}
+    for e in events:
+        hits = np.bincount(data["scenario"].to_numpy(), weights=(data[e].to_numpy() == 1.0),
+                           minlength=len(s["values"]))
+        curve = rel.design_curve(s["values"], hits.astype(np.int64), s["N"],
+                                 conf_level=s["conf_level"])
+        out[e] = (curve, rel.required_value(curve, s["target"]))
+    return out
 
 
 def findings(result):
-    """Sentences from required.csv: the value each variant needs, and the difference."""
-    s = result.study.settings
-    event = result.study.events[s["event"]]
+    """Sentences from required.csv: the value each variant and event needs."""
+    s, events = result.study.settings, result.study.events
     out = []
-    for _, r in result.tables["required"].iterrows():
+    for i, r in result.tables["required"].iterrows():
+        what = f"{r['variant']}, P({events[r['event']].describe()})"
         if not r["reached"]:
-            out.append(f"{r['variant']}: P({event.describe()}) does not reach {s['target']:g} "
-                       f"on the grid ({r['note']}).")
+            out.append(f"{what} does not reach {s['target']:g} on the grid ({r['note']}).")
             continue
-        diff = "" if r["variant"] == "base" or r["minus_base"] != r["minus_base"] else (
-            f"; {r['minus_base']:+.3g} against base")
-        out.append(f"{r['variant']}: P({event.describe()}) >= {s['target']:g} needs "
-                   f"{s['variable']} = {r['value']:.4g} ({r['low']:.4g} - {r['high']:.4g} from "
-                   f"the curve's {s['conf_level']:.0%} band){diff}.")
+        diff = "" if i == 0 or r["minus_first"] != r["minus_first"] else (
+            f"; {r['minus_first']:+.3g} against the first")
+        out.append(f"{what} >= {s['target']:g} needs {s['variable']} = {r['value']:.4g} "
+                   f"({r['low']:.4g} - {r['high']:.4g} from the curve's {s['conf_level']:.0%} "
+                   f"band){diff}.")
     return out
+
+
+def _labelled(table, several):
+    """The table with variant renamed 'variant / event' where there are several events."""
+    if not several:
+        return table
+    return table.assign(variant=table["variant"] + " / " + table["event"])
 
 
 def report(result):
     from ..figures import save_figure
     from ..figures.reliability import plot_design_curve
-    s = result.study.settings
-    event = result.study.events[s["event"]]
-    ax = plot_design_curve(result.tables["design_curve"], s["target"],
-                           required=result.tables["required"], variable=s["variable"])
-    ax.set_ylabel(f"P({event.describe()}) [-]")
+    s, events = result.study.settings, result.study.events
+    several = len(s["events"]) > 1
+    ax = plot_design_curve(_labelled(result.tables["design_curve"], several), s["target"],
+                           required=_labelled(result.tables["required"], several),
+                           variable=s["variable"])
+    what = " or ".join(events[e].describe() for e in s["events"])
+    ax.set_ylabel("P(success) [-]" if several else f"P({what}) [-]")
     save_figure(ax, result.out_dir / "design_curve.png")
     text = (f"Each of the {len(s['values'])} values of {s['variable']} is run on the same "
             f"{s['N']:,} draws of the uncertain inputs (common random numbers). The band is "
             f"each value's Clopper-Pearson {s['conf_level']:.0%} interval. The required value "
             "is where the curve crosses the target, read linearly between grid values; its "
-            "interval runs from where the upper band crosses it to where the lower band does.")
-    return [Section(f"Design: {s['variable']} for P({event.describe()}) >= {s['target']:g}",
+            "interval runs from where the upper band crosses it to where the lower band does. "
+            "Events: " + "; ".join(f"{e}: {events[e].describe()}" for e in s["events"]) + ".")
+    return [Section(f"Design: {s['variable']} for P(success) >= {s['target']:g}",
                     text=text,
                     figures=[("design_curve.png", "P(success) against the design variable, "
                               "with its band, the target (dashed) and the required values "
@@ -167,7 +197,7 @@ def report(result):
 
 METHOD = Method(
     name="design",
-    defaults={"variable": "M_ch", "values": None, "event": "", "target": 0.95, "N": 100_000,
+    defaults={"variable": "M_ch", "values": None, "event": None, "target": 0.95, "N": 100_000,
               "conf_level": 0.95},
     design_keys=("variable", "values", "event", "N"),
     parse=parse, run=run, report=report, findings=findings)

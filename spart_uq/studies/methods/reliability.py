@@ -27,26 +27,16 @@ def parse(raw, study):
                          f"events: {known}")
     if len(study.scenarios) > 1:
         raise ValueError("scenario.rows: method 'reliability' takes one scenario; use 'row'")
-    if s["max_runs"] < study.chunk_rows and s["max_runs"] < 1000:
-        raise ValueError(f"reliability.max_runs: must be >= 1000; got {s['max_runs']}")
     return s
 
 
-class _EventTask:
-    """Chunk task: the study's runs reduced to the columns a probability needs."""
-
-    def __init__(self, ev, columns):
-        self.ev, self.columns = ev, tuple(columns)
-
-    def __call__(self, i):
-        return self.ev(i)[list(self.columns)]
-
-
-def evaluator_for(study, mdl, gain, scenarios, n_design):
-    from . import _common
+def evaluator_for(study, mdl, gain, scenarios, n_design, columns=()):
+    """The chunk task of plain Monte Carlo rows whose chunks hold only ``columns``."""
     from dataclasses import replace
+
+    from . import _common
     ev = _common.evaluator(study, mdl, gain, scenarios, None, n_design, study.chunk_rows)
-    return replace(ev, events=tuple(study.events.values()))
+    return replace(ev, columns=tuple(columns))
 
 
 def run(study, result, opts):
@@ -67,7 +57,8 @@ def run_variant(study, name, mdl, gain, folder, result, opts):
     from ...probability import reliability as rel
     s = study.settings
     event = study.events[s["event"]]
-    ev = evaluator_for(study, mdl, gain, study.scenarios, s["max_runs"])
+    ev = evaluator_for(study, mdl, gain, study.scenarios, s["max_runs"],
+                       columns=(event.output, event.name))
     rows, out = [], {}
     if s["method"] == "mc":
         rows.append(_monte_carlo(study, name, ev, event, folder, result, opts))
@@ -99,15 +90,14 @@ def _monte_carlo(study, name, ev, event, folder, result, opts):
     from ...runner import run_chunks
     from ...runner.store import chunk_path
     s = study.settings
-    task = _EventTask(ev, [event.output, event.name])
     n_total = ev.n_chunks
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": ev.model,
                    "gain": ev.gain, "seed": study.seed, "max_runs": s["max_runs"],
-                   "chunk_rows": ev.chunk_rows, "columns": list(task.columns)}
+                   "chunk_rows": ev.chunk_rows, "columns": list(ev.columns)}
     failures, sizes, m, fresh = [], [], min(FIRST_ROUND, n_total), opts["fresh"]
     t = time.perf_counter()
     while True:
-        stats = run_chunks(task, m, out_dir=folder, fingerprint=fingerprint,
+        stats = run_chunks(ev, m, out_dir=folder, fingerprint=fingerprint,
                            rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
                            **{**opts, "fresh": fresh})
         fresh = False
@@ -230,5 +220,5 @@ METHOD = Method(
               "conf_level": 0.95, "form": True, "form_method": "slsqp", "subset_n": 10_000},
     design_keys=("event", "method", "max_runs", "subset_n"),
     choices={"method": ("mc", "subset"), "form_method": ("slsqp", "hlrf")},
-    ranges={"subset_n": (100, None)},
+    ranges={"subset_n": (100, None), "max_runs": (1000, None)},
     parse=parse, run=run, report=report, findings=findings)
