@@ -1,0 +1,269 @@
+"""Every validation rule of docs/validation.md, one case each, by its id.
+
+``RULES`` maps each rule id to a case that breaks that rule alone; a test
+checks that the ids here and the ids in docs/validation.md are the same list,
+so a rule cannot be promised without a test, nor tested without being
+documented.  Study-file cases are also run through the command line: one
+line on stderr, exit status 2, nothing written.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spart_uq import simulate
+from spart_uq.studies import StudyError, load_study, parse_study
+from spart_uq.studies.run import check_study
+from spart_uq.terminal import main
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "validation.md"
+
+BASE = """
+[study]
+name = "v"
+method = "sobol"
+seed = 1
+outputs = ["L_tot"]
+
+[model]
+spin = "constant"
+
+[gain]
+twin_drag = "poncelet"
+
+[scenario]
+row = 2
+
+[sobol]
+N = 64
+
+[inputs.F0]
+dist = "uniform"
+low = 22000.0
+high = 33000.0
+"""
+F0 = 'dist = "uniform"\nlow = 22000.0\nhigh = 33000.0'
+MC = [('method = "sobol"', 'method = "montecarlo"'), ("[sobol]\nN = 64", "[montecarlo]\nN = 64")]
+MORRIS = [('method = "sobol"', 'method = "morris"'), ("[sobol]\nN = 64", "[morris]")]
+TABLE1 = [('method = "sobol"', 'method = "table1"'), ("[sobol]\nN = 64", ""),
+          ('outputs = ["L_tot"]', "")]
+
+
+def study(edits=(), append="", words=()):
+    """A study-file case: replacements on BASE, text appended, words of the message."""
+    return ("study", list(edits), append, list(words))
+
+
+def sim(call, exc, words):
+    """A simulate case: ``call()`` raises ``exc`` with ``words`` in its message."""
+    return ("simulate", call, exc, list(words))
+
+
+#: rule id (docs/validation.md) -> a case that breaks that rule
+RULES = {
+    "FILE-READ": ("special",),
+    "FILE-TOML": study([("N = 64", "N = = 64")], "", ["not valid TOML", "line"]),
+    "SECTION-UNKNOWN": study([], "[bogus]\nx = 1\n", ["bogus", "unknown section"]),
+    "SECTION-TABLE": study([("\n[study]", "run = 5\n[study]")], "",
+                           ["run: must be a table [run]"]),
+    "KEY-UNKNOWN": study([("N = 64", "N = 64\nsamples = 3")], "", ["sobol.samples", "unknown key"]),
+    "STUDY-METHOD": study([('method = "sobol"', 'method = "fast"')], "",
+                          ["study.method", "sobol", "'fast'"]),
+    "STUDY-MODEL": study([('seed = 1', 'seed = 1\nmodel = "borehole"')], "",
+                         ["study.model", "ishigami"]),
+    "STUDY-NAME": study([('name = "v"', 'name = "a/b"')], "", ["study.name", "letters"]),
+    "STUDY-SEED": study([("seed = 1", "seed = -1")], "", ["study.seed", ">= 0"]),
+    "OUTPUTS-LIST": study([('outputs = ["L_tot"]', 'outputs = "L_tot"')], "",
+                          ["study.outputs", "list of names"]),
+    "OUTPUTS-KNOWN": study([('outputs = ["L_tot"]', 'outputs = ["depth"]')], "",
+                           ["study.outputs", "depth"]),
+    "OUTPUTS-NONEMPTY": study([('outputs = ["L_tot"]', "outputs = []")], "",
+                              ["study.outputs", "at least one"]),
+    "ISHIGAMI-ALONE": study([('seed = 1', 'seed = 1\nmodel = "ishigami"'),
+                             ('outputs = ["L_tot"]', 'outputs = ["Y"]'),
+                             ("[inputs.F0]", "[inputs.x1]"), ('[gain]\ntwin_drag = "poncelet"', "")],
+                            "", ["study.model", "ishigami", "[scenario]"]),
+    "MODEL-CHOICE": study([('spin = "constant"', 'spin = "fast"')], "", ["model.spin", "dynamic"]),
+    "MODEL-GRAVITY": study([('spin = "constant"', 'spin = "constant"\ngravity = 1')], "",
+                           ["model.gravity", "true or false"]),
+    "MODEL-VOPT": study([('spin = "constant"', 'spin = "constant"\nv_opt = -3.0')], "",
+                        ["model.v_opt", "> 0"]),
+    "GAIN-TWIN": study([('twin_drag = "poncelet"', 'twin_drag = "none"')], "",
+                       ["gain.twin_drag", "same_law"]),
+    "GAIN-SPINUP": study([('twin_drag = "poncelet"', 'spinup_speed_loss = 1.0')], "",
+                         ["gain.spinup_speed_loss", "[0, 1)"]),
+    "FIXED-KNOWN": study([], "[fixed]\ndepth = 3.0\n", ["fixed.depth", "unknown input"]),
+    "FIXED-NUMBER": study([], '[fixed]\nB = "11"\n', ["fixed.B", "must be a number"]),
+    "FIXED-RANGE": study([], "[fixed]\nbeta_deg = 95.0\n", ["fixed.beta_deg", "(0, 90)", "95"]),
+    "INPUT-KNOWN": study([("[inputs.F0]", "[inputs.F_0]")], "", ["inputs.F_0", "unknown input"]),
+    "INPUT-NOT-FIXED": study([], "[fixed]\nF0 = 27000.0\n", ["inputs.F0", "also given in [fixed]"]),
+    "INPUT-SOME": study([("[inputs.F0]\n" + F0, "")], "", ["inputs", "at least one"]),
+    "INPUT-TABLE1-NONE": study(TABLE1, "", ["inputs", "table1", "deterministic"]),
+    "DIST-TABLE": study([("[inputs.F0]\n" + F0, "[inputs]\nF0 = 3.0")], "",
+                        ["inputs.F0", "must be a table"]),
+    "DIST-KNOWN": study([('dist = "uniform"', 'dist = "gamma"')], "", ["inputs.F0.dist", "gamma"]),
+    "DIST-PARAM-UNKNOWN": study([("high = 33000.0", "high = 33000.0\nshape = 2.0")], "",
+                                ["inputs.F0.shape", "unknown key"]),
+    "DIST-PARAM-MISSING": study([("high = 33000.0", "")], "", ["inputs.F0.high", "missing"]),
+    "DIST-PARAM-NUMBER": study([("high = 33000.0", 'high = "33000"')], "",
+                               ["inputs.F0.high", "finite number"]),
+    "DIST-LOW-HIGH": study([("low = 22000.0", "low = 33000.0")], "", ["inputs.F0", "low", "high"]),
+    "DIST-MODE": study([(F0, 'dist = "triangular"\nlow = 22000.0\nmode = 40000.0\nhigh = 33000.0')],
+                       "", ["inputs.F0.mode", "[low, high]"]),
+    "DIST-SCALE": study([(F0, 'dist = "lognormal"\nmu = 10.0\nsigma = 0.0')], "",
+                        ["inputs.F0.sigma", "> 0"]),
+    "DIST-SUPPORT": study([(F0, 'dist = "normal"\nmean = 27514.68\nsd = 5000.0')], "",
+                          ["inputs.F0", "normal", "outside the range"]),
+    "MORRIS-BOUNDED": study([*MORRIS, (F0, 'dist = "normal"\nmean = 27514.68\nsd = 5000.0')], "",
+                            ["inputs.F0", "morris", "bounded"]),
+    "GAS-INPUTS-ACT": study([], '[inputs.nu]\ndist = "uniform"\nlow = 0.5\nhigh = 0.67\n',
+                            ["inputs.nu", "thrust loss", "no spin-gain output"]),
+    "SCENARIO-ROW-OR-ROWS": study([("row = 2", "row = 2\nrows = [2]")], "",
+                                  ["scenario", "not both"]),
+    "SCENARIO-ROWS-LIST": study(MC + [("row = 2", "rows = 2")], "",
+                                ["scenario.rows", "list of Table 1 row numbers"]),
+    "SCENARIO-ROW-KNOWN": study([("row = 2", "row = 7")], "", ["scenario.row:", "7", "1-6"]),
+    "SCENARIO-ONE": study([("row = 2", "rows = [2, 3]")], "", ["scenario.rows", "one scenario"]),
+    "SCENARIO-NUMBER": study([("row = 2", 'V_ent = "fast"')], "", ["scenario.V_ent", "number"]),
+    "SCENARIO-RANGE": study([("row = 2", "M0 = -5.0\nM_ch = 1.0\nV_ent = 280.0")], "",
+                            ["scenario.M0", "(0, inf)"]),
+    "SCENARIO-NOT-UNCERTAIN": study(
+        [("row = 2", "V_ent = 280.0")], '[inputs.V_ent]\ndist = "uniform"\nlow = 260.0\nhigh = 300.0\n',
+        ["scenario.V_ent", "also an uncertain input"]),
+    "MASSES": study([("row = 2", "M0 = 100.0\nM_ch = 150.0")], "", ["scenario", "M_ch", "M0"]),
+    "METHOD-SECTION": study([("[sobol]", "[montecarlo]")], "", ["montecarlo", "sobol"]),
+    "SETTING-INT": study([("N = 64", 'N = "64"')], "", ["sobol.N", "integer"]),
+    "SETTING-BOOL": study([("N = 64", 'N = 64\nsecond_order = "yes"')], "",
+                          ["sobol.second_order", "true or false"]),
+    "SETTING-LEVEL": study([("N = 64", "N = 64\nconf_level = 1.5")], "",
+                           ["sobol.conf_level", "(0, 1)"]),
+    "SETTING-SAMPLING": study(MC + [("N = 64", 'N = 64\nsampling = "sobol"')], "",
+                              ["montecarlo.sampling", "lhs"]),
+    "SOBOL-N": study([("N = 64", "N = 48")], "", ["sobol.N", "power of two"]),
+    "MORRIS-LEVELS": study(MORRIS + [("[morris]", "[morris]\nlevels = 3")], "",
+                           ["morris.levels", "even"]),
+    "MORRIS-TRAJECTORIES": study(MORRIS + [("[morris]", "[morris]\ntrajectories = 1")], "",
+                                 ["morris.trajectories", ">= 2"]),
+    "RUN-CHUNK-ROWS": study([], "[run]\nchunk_rows = 0\n", ["run.chunk_rows", ">= 1"]),
+    "VARIANTS-ARRAY": study([("\n[study]", "variants = 3\n[study]")], "",
+                            ["variants", "array of tables"]),
+    "VARIANT-NAME": study([], '[[variants]]\nname = ""\n', ["variants[0].name", "letters"]),
+    "VARIANT-NAME-UNIQUE": study([], '[[variants]]\nname = "base"\n',
+                                 ["variants[0].name", "used twice"]),
+    "TRIAL-RUN": ("special",),
+    "CLI-EXIT-2": ("special",),
+    "SIM-INPUT-KNOWN": sim(lambda: simulate({"depth": 3.0}), ValueError, ["depth", "allowed"]),
+    "SIM-INPUT-NUMBER": sim(lambda: simulate({"V_ent": "280"}), TypeError, ["V_ent", "numeric"]),
+    "SIM-INPUT-SHAPE": sim(lambda: simulate({"V_ent": [260.0, 280.0], "M0": [500.0, 510.0, 520.0]}),
+                           ValueError, ["broadcast"]),
+    "SIM-INPUT-RANGE": sim(lambda: simulate({"B": -1.0}), ValueError, ["'B'", "finite and in"]),
+    "SIM-MASSES": sim(lambda: simulate({"M0": 100.0, "M_ch": 100.0}), ValueError,
+                      ["'M_ch'", "< M0"]),
+    "SIM-OPTIONS": sim(lambda: simulate({}, spin="fast"), ValueError, ["'spin'", "fast"]),
+    "SIM-INPUTS-TYPE": sim(lambda: simulate([280.0]), TypeError, ["'inputs'", "mapping"]),
+    "SIM-SERIES-INDEX": sim(lambda: simulate({"V_ent": pd.Series([260.0, 280.0], index=[0, 1]),
+                                              "M0": pd.Series([500.0, 510.0], index=[1, 2])}),
+                            ValueError, ["'V_ent'", "'M0'", "different indexes"]),
+    "SIM-INERTIA": sim(lambda: simulate({"a": 0.0}, spin="routh"), ValueError,
+                       ["routh", "moment of inertia"]),
+    "SIM-DYNAMIC-MU0": sim(lambda: simulate({"mu0": 0.0, "I": 5.0}, spin="dynamic"), ValueError,
+                           ["dynamic", "'mu0' > 0"]),
+    "SIM-R-CONSTANT-THRUST": sim(lambda: simulate({"R": 0.0}, engine="constant_thrust"),
+                                 ValueError, ["'R'", "constant_thrust"]),
+    "SIM-R-BELOW-VOPT": sim(lambda: simulate({"V_ent": 10.0, "R": 0.0}), ValueError,
+                            ["'R'", "below V_opt"]),
+}
+STUDY_RULES = [r for r, case in RULES.items() if case[0] == "study"]
+SIM_RULES = [r for r, case in RULES.items() if case[0] == "simulate"]
+
+
+def documented_rules():
+    """The ids of docs/validation.md, in its order: lines '- `ID`: ...'."""
+    return re.findall(r"^- `([A-Z0-9-]+)`:", DOC.read_text(encoding="utf-8"), re.MULTILINE)
+
+
+def test_the_documented_rules_and_the_tested_rules_are_the_same_list():
+    documented = documented_rules()
+    assert len(documented) == len(set(documented)), "an id is used twice in docs/validation.md"
+    assert documented == list(RULES), (
+        f"documented but not tested: {sorted(set(documented) - set(RULES))}; "
+        f"tested but not documented: {sorted(set(RULES) - set(documented))}; "
+        "or the order differs")
+
+
+def bad_text(rule):
+    _, edits, appended, _ = RULES[rule]
+    text = BASE
+    for old, new in edits:
+        assert text.count(old) == 1, (rule, old)
+        text = text.replace(old, new)
+    return text + appended
+
+
+def test_the_base_study_is_valid():
+    parse_study(BASE, path="ok.toml")
+
+
+@pytest.mark.parametrize("rule", STUDY_RULES)
+def test_study_rule(rule):
+    """The message is one line: 'FILE: key: what is allowed'."""
+    with pytest.raises(StudyError) as info:
+        parse_study(bad_text(rule), path="studies/bad.toml")
+    msg = str(info.value)
+    assert msg.startswith("studies/bad.toml: ") and "\n" not in msg, msg
+    for word in RULES[rule][3]:
+        assert word in msg, f"{rule}: {word!r} not in {msg!r}"
+
+
+@pytest.mark.parametrize("rule", SIM_RULES)
+def test_simulate_rule(rule):
+    _, call, exc, words = RULES[rule]
+    with pytest.raises(exc) as info:
+        call()
+    for word in words:
+        assert word in str(info.value), f"{rule}: {word!r} not in {info.value}"
+
+
+def test_rule_FILE_READ(tmp_path):
+    with pytest.raises(StudyError, match=re.escape(str(tmp_path / "missing.toml")) + ".*cannot read"):
+        load_study(tmp_path / "missing.toml")
+
+
+def test_rule_TRIAL_RUN(tmp_path):
+    """R = 0 is valid alone, but row 6 enters at 0 m/s and must climb to V_opt."""
+    path = tmp_path / "r0.toml"
+    path.write_text(bad_text("SOBOL-N").replace("N = 48", "N = 16")
+                    .replace("row = 2", "row = 6") + "[fixed]\nR = 0.0\n", encoding="utf-8")
+    load_study(path)   # the file alone is valid
+    with pytest.raises(StudyError) as info:
+        check_study(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: a trial run of variant 'base' (Table 1 row 6) fails"), msg
+    assert "'R' must be > 0" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_rule_CLI_EXIT_2(tmp_path, capsys, command):
+    """Every study-file rule through the command line: one line, status 2, nothing written."""
+    for rule in STUDY_RULES:
+        path = tmp_path / f"{rule}.toml"
+        path.write_text(bad_text(rule), encoding="utf-8")
+        out = tmp_path / f"out-{rule}"
+        args = [command, str(path)] + (["--out", str(out), "--quiet"] if command == "run" else [])
+        assert main(args) == 2, rule
+        err = capsys.readouterr().err
+        assert err.startswith(f"spart-uq: error: {path}: ") and err.count("\n") == 1, (rule, err)
+        assert not out.exists(), rule
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{r}.toml" for r in STUDY_RULES)
+
+
+def test_every_study_rule_breaks_only_its_own_rule():
+    """Each case differs from the valid BASE; the ids name distinct messages, so a
+    case that trips an earlier rule by accident is seen by its words above."""
+    texts = {rule: bad_text(rule) for rule in STUDY_RULES}
+    assert all(t != BASE for t in texts.values())
+    assert np.unique(list(texts.values())).size == len(texts)
