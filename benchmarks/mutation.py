@@ -1,0 +1,135 @@
+"""Mutation testing of the core modules with mutmut; prints the score of each target.
+
+    python benchmarks/mutation.py                      # every target (hours on 2 cores)
+    python benchmarks/mutation.py model store          # some targets
+    python benchmarks/mutation.py probability --max-children 2 --keep
+
+Each target is a set of modules and the test files that guard them
+(``TARGETS``).  The script copies the tracked tree into a scratch folder,
+writes there a ``[tool.mutmut]`` section for the target (the repository's
+pyproject.toml holds the same settings for all targets at once), runs
+``mutmut run``, and reads mutmut's verdicts: killed (a test failed, or the
+mutant timed out), survived, no tests.  Score = killed / (killed + survived).
+The survivors are listed, to be killed by a new test or explained in
+docs/mutation.md.  It is slow, so it does not run in CI.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+#: target -> (modules mutated, test files run against each mutant)
+TARGETS = {
+    "model": (["spart_uq/model.py"],
+              ["tests/test_model.py", "tests/test_closed_form.py", "tests/test_gain.py",
+               "tests/test_simulate_validation.py", "tests/test_validation_rules.py"]),
+    "probability": (["spart_uq/probability/*"],
+                    ["tests/test_golden.py", "tests/test_sobol_analysis.py",
+                     "tests/test_summary.py", "tests/test_gain.py",
+                     "tests/test_validation_rules.py"]),
+    "store": (["spart_uq/runner/store.py"], ["tests/test_runner.py", "tests/test_store_pins.py"]),
+    "config": (["spart_uq/studies/config.py"],
+               ["tests/test_validation_rules.py", "tests/test_config_pins.py"]),
+    "numerics": (["spart_uq/numerics/*"],
+                 ["tests/test_closed_form.py", "tests/test_edge_regimes.py",
+                  "tests/test_fast_paths.py", "tests/test_kernels.py", "tests/test_accuracy.py",
+                  "tests/test_simulate_validation.py", "tests/test_model.py"]),
+}
+SCRATCH = Path("/tmp") / "spart_uq_mutation"
+#: mutmut's statuses that count as killed: a test failed, or the mutant ran past its
+#: CPU limit (an endless loop; mutmut's SIGXCPU, then SIGKILL, which it calls segfault)
+KILLED = {"killed", "timeout", "segfault"}
+
+
+def mutmut_section(modules, tests):
+    """The [tool.mutmut] TOML of one target."""
+    lst = lambda xs: "[" + ", ".join(f'"{x}"' for x in xs) + "]"  # noqa: E731
+    return (f'\n[tool.mutmut]\nsource_paths = ["spart_uq"]\nonly_mutate = {lst(modules)}\n'
+            f'also_copy = ["docs", "studies", "benchmarks"]\n'
+            f'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", "-q"]\n'
+            f"pytest_add_cli_args_test_selection = {lst(tests)}\n")
+
+
+def prepare(target, work):
+    """A scratch copy of the tracked tree (and this checkout's edits) for ``target``."""
+    if work.exists():
+        shutil.rmtree(work)
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for f in files:
+        if (REPO / f).is_file():
+            (work / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / f, work / f)
+    modules, tests = TARGETS[target]
+    tests = [t for t in tests if (work / t).exists()]
+    text = (work / "pyproject.toml").read_text()
+    start = text.find("\n[tool.mutmut]")
+    if start >= 0:   # the repository's all-targets section is replaced by the target's
+        end = text.find("\n[", start + 1)
+        text = text[:start] + (text[end:] if end >= 0 else "")
+    (work / "pyproject.toml").write_text(text + mutmut_section(modules, tests))
+
+
+def verdicts(work):
+    """{mutant name: verdict} from mutmut's result files in ``work``/mutants."""
+    from mutmut.stats import status_by_exit_code
+    out = {}
+    for meta in (work / "mutants").rglob("*.meta"):
+        data = json.loads(meta.read_text())
+        for name, code in data.get("exit_code_by_key", {}).items():
+            status = status_by_exit_code[code]
+            out[name] = "killed" if status in KILLED else status
+    return out
+
+
+def run_target(target, max_children, keep):
+    work = SCRATCH / target
+    prepare(target, work)
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
+                           str(max_children)], cwd=work, capture_output=True, text=True)
+    elapsed = time.perf_counter() - t
+    v = verdicts(work)
+    if proc.returncode and not v:
+        print(proc.stdout[-3000:], proc.stderr[-3000:], sep="\n")
+        raise SystemExit(f"{target}: mutmut failed (exit {proc.returncode})")
+    counts = {k: sum(1 for x in v.values() if x == k) for k in sorted(set(v.values()))}
+    killed, survived = counts.get("killed", 0), counts.get("survived", 0)
+    score = killed / (killed + survived) if killed + survived else float("nan")
+    print(f"{target}: {len(v)} mutants, {counts}; score {score:.1%} "
+          f"(killed / (killed + survived)), {elapsed / 60:.1f} min")
+    for name in sorted(n for n, x in v.items() if x != "killed"):
+        print(f"  {v[name]}: {name}")
+    if not keep:
+        shutil.rmtree(work / "mutants", ignore_errors=True)
+    return killed, survived
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("targets", nargs="*", help=f"targets (default: all): {', '.join(TARGETS)}")
+    p.add_argument("--max-children", type=int, default=2, help="parallel mutant runs")
+    p.add_argument("--keep", action="store_true",
+                   help=f"keep {SCRATCH}/<target>/mutants, to inspect with `mutmut show NAME`")
+    args = p.parse_args(argv)
+    unknown = sorted(set(args.targets) - set(TARGETS))
+    if unknown:
+        p.error(f"unknown target(s) {unknown}; allowed: {', '.join(TARGETS)}")
+    total = [0, 0]
+    for target in args.targets or list(TARGETS):
+        k, s = run_target(target, args.max_children, args.keep)
+        total[0] += k
+        total[1] += s
+    if sum(total):
+        print(f"all: {total[0]} killed, {total[1]} survived; "
+              f"score {total[0] / sum(total):.1%}")
+
+
+if __name__ == "__main__":
+    main()
