@@ -1,19 +1,21 @@
-"""How wide are a Sobol' study's bootstrap intervals against the design's own spread?
+"""How wide are a Sobol' study's intervals against the design's own spread?
 
 Runs the base variant of a sobol study file under --seeds different seeds
 (seed replaced, replicates = 1, convergence off, [[variants]] dropped, N
 overridden with --N) and compares, for each first-order and total index above
 0.01, the standard deviation of the estimates over the seeds with the one the
-bootstrap implies, conf / z (z = norm.ppf(0.5 + conf_level / 2)).  The seeds
+interval implies, conf / z (z = norm.ppf(0.5 + conf_level / 2)).  The seeds
 give independent scrambles of the Sobol' points, so their spread is the
 design's real one; the bootstrap resamples base points as if they were
-independent draws.
+independent draws, and the asymptotic interval is its normal limit.  The
+study's conf_method is used, or --conf-method's.
 
 With --replicates R, the study is also run once with ``replicates = R`` (its
 own seed) and its Student-t half-widths are compared with t(R - 1) sd / sqrt(R),
 sd the spread over the seeds: what they estimate (1 where they are calibrated).
 
 Usage: python benchmarks/sobol_seed_spread.py [STUDY] [--seeds 24] [--N N] [--replicates R]
+       [--conf-method bootstrap|asymptotic]
 (default STUDY: studies/sobol_gain.toml; about 75 s for it with 24 seeds, 15 s more
 for --replicates 4, 50 s more for --replicates 16)
 """
@@ -63,8 +65,10 @@ def without_variants(text):
     return "\n".join(out) + "\n"
 
 
-def study_text(text, seed, N, replicates):
+def study_text(text, seed, N, replicates, conf_method=None):
     text = without_variants(text)
+    if conf_method is not None:
+        text = set_key(text, "sobol", "conf_method", f'"{conf_method}"')
     text = set_key(text, "study", "seed", seed)
     text = set_key(text, "sobol", "convergence", "false")
     text = set_key(text, "sobol", "replicates", replicates)
@@ -87,6 +91,8 @@ def main(argv=None):
     ap.add_argument("--N", type=int, default=None, help="base samples (default: the file's)")
     ap.add_argument("--replicates", type=int, default=None,
                     help="also run the study once with this many replicates")
+    ap.add_argument("--conf-method", choices=("bootstrap", "asymptotic"), default=None,
+                    help="the intervals to compare (default: the study file's)")
     args = ap.parse_args(argv)
     text = pathlib.Path(args.study).read_text()
     raw = tomllib.loads(text)
@@ -94,17 +100,19 @@ def main(argv=None):
         sys.exit(f"{args.study}: not a sobol study")
     settings = {**METHOD_DEFAULTS["sobol"], **raw.get("sobol", {})}
     conf_level, N = settings["conf_level"], args.N or settings["N"]
+    method = args.conf_method or settings["conf_method"]
     z = norm.ppf(0.5 + conf_level / 2)
     with tempfile.TemporaryDirectory() as tmp:
-        runs = [run_indices(study_text(text, seed, args.N, 1), tmp, f"seed{seed}")
+        runs = [run_indices(study_text(text, seed, args.N, 1, args.conf_method), tmp,
+                            f"seed{seed}")
                 for seed in range(1, args.seeds + 1)]
         rep = (run_indices(study_text(text, 1000 + args.seeds, args.N, args.replicates), tmp,
                            f"replicates{args.replicates}") if args.replicates else None)
     values = pd.concat([r["value"] for r in runs], axis=1)
     confs = pd.concat([r["conf"] for r in runs], axis=1)
     tab = pd.DataFrame({"mean": values.mean(axis=1), "sd over seeds": values.std(axis=1, ddof=1),
-                        "sd of the bootstrap": confs.mean(axis=1) / z})
-    tab["ratio"] = tab["sd of the bootstrap"] / tab["sd over seeds"]
+                        f"sd of the {method}": confs.mean(axis=1) / z})
+    tab["ratio"] = tab[f"sd of the {method}"] / tab["sd over seeds"]
     if rep is not None:
         R = args.replicates
         tab[f"conf, R = {R}"] = rep["conf"]
@@ -112,11 +120,11 @@ def main(argv=None):
         expected = student_t.ppf(0.5 + conf_level / 2, R - 1) * tab["sd over seeds"] / R ** 0.5
         tab["/ expected"] = rep["conf"] / expected
     tab = tab[tab["mean"].abs() > 0.01]       # indices of inputs that matter
-    print(f"{args.study}: N = {N}, {args.seeds} seeds; indices above 0.01")
+    print(f"{args.study}: N = {N}, {args.seeds} seeds, {method} intervals; indices above 0.01")
     print(tab.to_string(float_format=lambda v: f"{v:.4g}"))
     for out, sub in tab.groupby(level="output"):
         r = sub["ratio"]
-        line = (f"{out}: the bootstrap's sd is {r.min():.1f}-{r.max():.1f}x the spread over "
+        line = (f"{out}: the {method} sd is {r.min():.1f}-{r.max():.1f}x the spread over "
                 f"seeds (median {r.median():.1f})")
         if rep is not None:
             e = sub["/ expected"]

@@ -212,6 +212,14 @@ SOBOL_CONF_NOTE = (
     "24 seeds of the design 3-100 times less than the half-widths imply. For intervals from the "
     "design's own spread, set `replicates` in [sobol] (16 or more).")
 
+#: The same for conf_method = "asymptotic" (measured: tests/test_sobol_asymptotic.py, README).
+ASYMPTOTIC_CONF_NOTE = (
+    "Like the bootstrap it treats the base points as independent draws, and it gives the "
+    "same half-widths as a 1000-resample bootstrap to within a few per cent (on the flagship 0.96-1.08 times, median 0.99). Scrambled Sobol' points "
+    "are spread more evenly than independent draws, so for a smooth output these intervals "
+    "are conservative, often by far. For intervals from the design's own spread, set "
+    "`replicates` in [sobol] (16 or more).")
+
 
 def _indices_note(study):
     s = study.settings
@@ -230,6 +238,10 @@ def _indices_note(study):
                 f"{s['replicates'] - 1} degrees of freedom): the designs' real spread. With "
                 "fewer than about 16 replicates the interval is itself rough, and too narrow "
                 "where a few scrambles are far off (README).")
+    if s.get("conf_method") == "asymptotic":
+        return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} asymptotic "
+                "interval: the delta method of the estimator, the normal limit of the "
+                f"bootstrap (`conf_method = \"asymptotic\"`). {ASYMPTOTIC_CONF_NOTE}")
     return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} bootstrap interval "
             f"({s['num_resamples']} resamples of the base points). {SOBOL_CONF_NOTE}")
 
@@ -291,9 +303,8 @@ def _uq_sections(result, figs):
                 figs.add(f"convergence_{o}.png", f"Convergence of the Sobol' indices of {o} as "
                          "the number of base samples N grows. Each N is a prefix of the same "
                          "design, so the curves are not independent estimates; the bands are "
-                         + ("the replicates' t intervals." if s.settings["replicates"] > 1 else
-                            "bootstrap intervals (200 resamples), conservative for Sobol' "
-                            "points."), fg.plot_convergence, tables["convergence"], o)
+                         + _convergence_bands(s.settings), fg.plot_convergence,
+                         tables["convergence"], o)
         elif s.method == "morris":
             figs.add(f"morris_{o}.png", f"Morris screening of {o}: mean absolute elementary "
                      "effect mu* against its spread sigma.", fg.plot_morris, ind, o)
@@ -312,6 +323,15 @@ def _uq_sections(result, figs):
                  paper=paper[paper.output == "L_tot"], output="L_tot")
         text += ["## Bands over M_ch", md_table(b)]
     return text
+
+
+def _convergence_bands(settings):
+    """What the bands of a convergence figure are."""
+    if settings["replicates"] > 1:
+        return "the replicates' t intervals."
+    if settings.get("conf_method") == "asymptotic":
+        return "asymptotic (delta-method) intervals, conservative for Sobol' points."
+    return "bootstrap intervals (200 resamples), conservative for Sobol' points."
 
 
 def _constant_note(tables):

@@ -42,7 +42,8 @@ def indices(study, data):
         for o in study.outputs:
             Y = data[o].to_numpy()
             kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
-                      seed=study.seed, replicates=s["replicates"])
+                      seed=study.seed, replicates=s["replicates"],
+                      conf_method=s["conf_method"])
             idx.append(analysis.sobol_indices(study.names, Y, num_resamples=s["num_resamples"],
                                               **kw))
             if s["convergence"]:
@@ -63,6 +64,8 @@ def parse(raw, study):
 METHOD = Method(
     name="sobol",
     defaults={"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
-              "convergence": True, "replicates": 1},
+              "convergence": True, "replicates": 1, "conf_method": "bootstrap"},
     design_keys=("N", "second_order", "replicates"),
+    # sobol_analysis.CONF_METHODS, written out: this module imports nothing heavy
+    choices={"conf_method": ("bootstrap", "asymptotic")},
     run=run, parse=parse)
