@@ -434,7 +434,8 @@ def test_parse_study_round_trip():
                         "B": Distribution("truncnorm", (11.0, 1.0, 9.0, 13.0)),
                         "omega0": Distribution("lognormal", (5.8, 0.1))}
     assert s.settings == {"N": 128, "second_order": False, "num_resamples": 50,
-                          "conf_level": 0.9, "convergence": False, "replicates": 3}
+                          "conf_level": 0.9, "convergence": False, "replicates": 3,
+                          "conf_method": "bootstrap"}
     assert s.chunk_rows == 333
     assert [v[0] for v in s.variants] == ["base", "dyn"]
     assert s.variants[1][1] == {**s.model, "spin": "dynamic"} and s.variants[1][2] == s.gain
@@ -447,7 +448,8 @@ def test_defaults_are_filled_in():
     assert s.model == {"spin": "constant", "engine": "matched", "v_opt": "poncelet",
                        "gravity": True}
     assert s.settings == {"N": 1024, "second_order": True, "num_resamples": 1000,
-                          "conf_level": 0.95, "convergence": True, "replicates": 1}
+                          "conf_level": 0.95, "convergence": True, "replicates": 1,
+                          "conf_method": "bootstrap"}
 
 
 def test_canonical_is_json_and_fingerprint_tracks_the_text():
