@@ -266,3 +266,23 @@ GOLDEN_SUBSET = 0.00012450000000000002
 GOLDEN_REQUIRED = 30.192307692307693
 GOLDEN_SOBOL_EVENT_ST = {"x1": 0.744083564072135, "x2": 0.49205526011221873,
                          "x3": 0.642072107707407}
+
+
+def test_figure_functions_take_data_and_ax():
+    from matplotlib.figure import Figure
+
+    from spart_uq.studies.figures.reliability import (plot_design_curve, plot_event_cdfs,
+                                                      plot_importance)
+    ax = Figure().add_subplot()
+    df = pd.DataFrame({"x": np.arange(10.0), "e": [0.0, 1.0] * 5})
+    assert plot_event_cdfs(df, "x", "e", ax=ax) is ax
+    assert len(ax.get_lines()) == 2
+    curve = pd.DataFrame({"value": [1.0, 2.0], "p": [0.5, 0.99], "low": [0.4, 0.97],
+                          "high": [0.6, 1.0]})
+    ax = plot_design_curve(curve, 0.95, required=pd.DataFrame({"value": [1.9]}))
+    assert ax.get_ylabel() == "P(success) [-]"
+    assert plot_importance(pd.DataFrame({"parameter": ["a"], "importance": [1.0]})) is not None
+    with pytest.raises(ValueError, match="missing column"):
+        plot_event_cdfs(df, "y", "e")
+    with pytest.raises(TypeError, match="DataFrame"):
+        plot_design_curve({"value": [1]}, 0.95)
