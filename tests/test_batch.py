@@ -315,7 +315,7 @@ def test_fresh_removes_the_earlier_study_s_files_only(mc_reference, tmp_path):
     assert main(["run", str(table1), "--out", str(folder), "--quiet", "--fresh"]) == 0
     new = {p.name for p in folder.iterdir()}
     assert new == {"notes.txt", "table1.csv", "fig1.png", "fig2.png", "table1_deviation.png",
-                   "report.md", "study.toml"}
+                   "report.md", "report.html", "study.toml"}
     assert (folder / "study.toml").read_bytes() == table1.read_bytes()
 
 

@@ -172,7 +172,8 @@ def _clear_run(out_dir):
     """Delete what an earlier run wrote in ``out_dir``: chunks, variants, samples,
     tables, figures, report and study copy (the folder itself and other files stay)."""
     paths = [out_dir / n for n in ("chunks", "variants", "samples.parquet",
-                                   "samples.parquet.tmp", "report.md", "study.toml")]
+                                   "samples.parquet.tmp", "report.md", "report.html",
+                                   "study.toml")]
     paths += sorted(out_dir.glob("*.csv")) + sorted(out_dir.glob("*.png"))
     for p in paths:
         try:

@@ -32,9 +32,21 @@ def analyse(study, folder, ev):
     return tables
 
 
+def report(result):
+    """Its sections of report.md and report.html (:func:`..sections.montecarlo_report`)."""
+    from ..sections import montecarlo_report
+    return montecarlo_report(result)
+
+
+def findings(result):
+    """Its Findings (:func:`..sections.montecarlo_findings`)."""
+    from ..sections import montecarlo_findings
+    return montecarlo_findings(result)
+
+
 METHOD = Method(
     name="montecarlo",
     defaults={"N": 10000, "sampling": "random", "conf_level": 0.95},
     design_keys=("N", "sampling"),
     choices={"sampling": ("random", "lhs")},
-    run=run)
+    run=run, report=report, findings=findings)

@@ -45,8 +45,20 @@ def parse(raw, study):
     return dict(s)
 
 
+def report(result):
+    """Its sections of report.md and report.html (:func:`..sections.morris_report`)."""
+    from ..sections import morris_report
+    return morris_report(result)
+
+
+def findings(result):
+    """Its Findings (:func:`..sections.morris_findings`)."""
+    from ..sections import morris_findings
+    return morris_findings(result)
+
+
 METHOD = Method(
     name="morris",
     defaults={"trajectories": 20, "levels": 4, "num_resamples": 1000, "conf_level": 0.95},
     design_keys=("trajectories", "levels"),
-    run=run, parse=parse)
+    run=run, parse=parse, report=report, findings=findings)

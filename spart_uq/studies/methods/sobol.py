@@ -61,6 +61,18 @@ def parse(raw, study):
     return s
 
 
+def report(result):
+    """Its sections of report.md and report.html (:func:`..sections.sobol_report`)."""
+    from ..sections import sobol_report
+    return sobol_report(result)
+
+
+def findings(result):
+    """Its Findings (:func:`..sections.sobol_findings`)."""
+    from ..sections import sobol_findings
+    return sobol_findings(result)
+
+
 METHOD = Method(
     name="sobol",
     defaults={"N": 1024, "second_order": True, "num_resamples": 1000, "conf_level": 0.95,
@@ -68,4 +80,4 @@ METHOD = Method(
     design_keys=("N", "second_order", "replicates"),
     # sobol_analysis.CONF_METHODS, written out: this module imports nothing heavy
     choices={"conf_method": ("bootstrap", "asymptotic")},
-    run=run, parse=parse)
+    run=run, parse=parse, report=report, findings=findings)

@@ -9,4 +9,17 @@ def run(study, result, opts):
     run_table1(study, result)
 
 
-METHOD = Method(name="table1", defaults={}, run=run, chunked=False)
+def report(result):
+    """Its sections of report.md and report.html (:func:`..sections.table1_report`)."""
+    from ..sections import table1_report
+    return table1_report(result)
+
+
+def findings(result):
+    """Its Findings (:func:`..sections.table1_findings`)."""
+    from ..sections import table1_findings
+    return table1_findings(result)
+
+
+METHOD = Method(name="table1", defaults={}, run=run, chunked=False, report=report,
+                findings=findings)
