@@ -42,6 +42,14 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     DataFrame (n, 13): ``L_spin``, ``L_twin`` [m], ``G`` [-], ``twin_status``, then
     the columns of :func:`spart_uq.simulate` for the spinning SPART.  G is NaN
     where either run has no depth.
+
+    Raises
+    ------
+    ValueError, TypeError
+        An unknown option or one outside its range (twin_drag, thrust_loss,
+        spinup_speed_loss), inputs that are not a mapping or DataFrame, a gas
+        input that is not a number, and everything :func:`spart_uq.simulate`
+        refuses, checked before any row is solved.
     """
     if twin_drag not in TWIN_DRAGS:
         raise ValueError(f"option 'twin_drag' must be one of {TWIN_DRAGS}; got {twin_drag!r}")

@@ -99,7 +99,26 @@ class Study:
 
 
 def load_study(path):
-    """Read and validate a study file; raises :class:`StudyError`."""
+    """Read and validate a study file (the TOML format of docs/studies.md and studies/).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The study file, UTF-8 TOML.
+
+    Returns
+    -------
+    Study
+        The validated study: method, seed, inputs (name -> distribution),
+        scenarios, model and gain options, the method's settings with their
+        defaults filled in, and the variants.
+
+    Raises
+    ------
+    StudyError
+        The file cannot be read, is not TOML, or a value is missing, unknown or
+        out of range; the message is one line, ``FILE: section.key: ...``.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -109,7 +128,25 @@ def load_study(path):
 
 
 def parse_study(text, *, path="<string>"):
-    """Parse and validate study TOML text; raises :class:`StudyError`."""
+    """Parse and validate the TOML text of a study (:func:`load_study` without the file).
+
+    Parameters
+    ----------
+    text : str
+        The study, TOML.
+    path : str, keyword-only
+        The name its error messages give the text (a file's path).
+
+    Returns
+    -------
+    Study
+        As :func:`load_study`.
+
+    Raises
+    ------
+    StudyError
+        Not TOML, or a value missing, unknown or out of range (``PATH: section.key: ...``).
+    """
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

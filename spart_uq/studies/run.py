@@ -38,20 +38,48 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
 
     Parameters
     ----------
-    path : str or Path -- the TOML study file (validated before anything runs).
-    out : str or Path, optional -- output folder; default ``outputs/<study name>``.
-    jobs : int, optional -- worker processes (default: all cores).
-    backend : {'loky', 'dask'} -- joblib's process pool or a dask.distributed cluster.
-    scheduler : str, optional -- address of a running dask scheduler.
-    fresh : bool -- discard an earlier run in ``out`` (its chunks, tables, figures and
+    path : str or os.PathLike
+        The TOML study file (validated, and a trial run made, before anything
+        is written).
+    out : str or os.PathLike, optional, keyword-only
+        Output folder; default ``outputs/<study name>``.
+    jobs : int, optional, keyword-only
+        Worker processes (default: all cores).
+    backend : {'loky', 'dask'}, keyword-only
+        joblib's process pool or a dask.distributed cluster.
+    scheduler : str, optional, keyword-only
+        Address of a running dask scheduler (``tcp://host:8786``).
+    fresh : bool, keyword-only
+        Discard an earlier run in ``out`` (its chunks, tables, figures and
         report) and start over; without it, a folder that holds another study's
-        results is refused (StaleRunError) and left as it is.
-    chunk_rows : int, optional -- model runs per chunk (overrides the file's [run]).
-    progress : bool -- show progress bars on stderr.
+        results is refused (StaleRunError) and left as it is, and one of this
+        study reuses its finished chunks.
+    chunk_rows : int, optional, keyword-only
+        Model runs per chunk (overrides the file's ``[run]``); the numbers do
+        not depend on it, the folder's chunks do.
+    progress : bool, keyword-only
+        Show progress bars on stderr.
 
     Returns
     -------
-    StudyResult with tables (DataFrames by name: indices, summary, ...) and the report.
+    StudyResult
+        ``out_dir``, ``tables`` (DataFrames by name: summary, indices, ...;
+        depths in m, times in s, G a ratio), ``report`` (the path of report.md,
+        report.html beside it), ``runs`` (what each variant computed or reused)
+        and ``timings`` [s].
+
+    Raises
+    ------
+    StudyError
+        The study file is invalid, or its trial run fails (one line naming
+        the file, the variant and the scenario).
+    StaleRunError
+        ``out`` holds the results of another study (without ``fresh``).
+    ExecutionError
+        The folder cannot be written, a worker died twice on the same chunk,
+        or the dask scheduler cannot be reached.
+    ValueError
+        A bad ``jobs``, ``backend``, ``scheduler`` or ``chunk_rows``.
     """
     study = load_study(path)
     probe_study(study)
@@ -106,8 +134,24 @@ def probe_study(study, rows=PROBE_ROWS):
 
 
 def check_study(path):
-    """The ``spart-uq check`` command: the study file validated, then a trial run
-    (:func:`probe_study`).  Returns the Study; raises StudyError."""
+    """The ``spart-uq check`` command: the study file validated, then a trial run.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML study file.
+
+    Returns
+    -------
+    Study
+        As :func:`~.config.load_study`; nothing is written.
+
+    Raises
+    ------
+    StudyError
+        The file is invalid, or a trial run of a few rows of each scenario and
+        variant (:func:`probe_study`) fails in the model.
+    """
     study = load_study(path)
     probe_study(study)
     return study
