@@ -10,6 +10,7 @@ from scipy import stats
 
 from spart_uq.studies import StudyError, run_study
 from spart_uq.studies.config import parse_study
+from spart_uq.studies.methods.reliability import findings as reliability_findings
 from spart_uq.terminal import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -126,8 +127,13 @@ def test_reliability_bitwise_across_jobs_and_resume(tmp_path):
 
 
 def test_reliability_zero_failures_reports_the_bound(tmp_path):
-    path = write(tmp_path, RELIABILITY.format(depth=60.0, cov=0.05, max_runs=20000))
-    t = run_study(path, out=tmp_path / "out", jobs=1, progress=False).tables["reliability"]
+    text = RELIABILITY.format(depth=60.0, cov=0.05, max_runs=20000)
+    path = write(tmp_path, text + '\n[[variants]]\nname = "dyn"\nmodel.spin = "dynamic"\n')
+    res = run_study(path, out=tmp_path / "out", jobs=1, progress=False)
+    t = res.tables["reliability"]
+    assert (tmp_path / "out" / "variants" / "dyn" / "reliability.csv").is_file()
+    assert res.tables["dyn/reliability"].iloc[0]["n_runs"] == 20000
+    assert sum(f.startswith("dyn: no failure") for f in reliability_findings(res)) == 1
     mc = t.iloc[0]
     assert mc["n_runs"] == 20000 and mc["low"] == 0
     assert mc["p_f"] == pytest.approx(1 - 0.05 ** (1 / 20000)) and mc["p_f"] > 0

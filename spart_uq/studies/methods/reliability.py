@@ -170,23 +170,34 @@ def _subset(study, ev, event):
             "n_runs": res.n_runs, "cov": res.cov, "note": note}
 
 
+def _variant_tables(result, key):
+    """(variant, table) for each variant that has table ``key``, base first."""
+    for name, _, _ in result.study.variants:
+        t = result.tables.get(key if name == "base" else f"{name}/{key}")
+        if t is not None:
+            yield name, t
+
+
 def findings(result):
     """Plain sentences from reliability.csv: each estimate with its interval."""
     s, out = result.study.settings, []
     event = result.study.events[s["event"]]
-    for _, r in result.tables["reliability"].iterrows():
-        if r["method"] == "form":
-            out.append(f"FORM: beta = {r['beta']:.3f}, P_f = {r['p_f']:.3g} ({r['note']}).")
-        elif r["cov"] != r["cov"]:   # NaN: no failure observed
-            out.append(f"No failure ({event.describe()}) in {int(r['n_runs']):,} runs: "
-                       f"P_f <= {r['p_f']:.3g} ({s['conf_level']:.0%}, one-sided), "
-                       f"beta >= {r['beta']:.3f}.")
-        else:
-            out.append(f"{r['method']}: P_f = P({event.describe()}) = {r['p_f']:.4g} "
-                       f"({s['conf_level']:.0%}: {r['low']:.4g} - {r['high']:.4g}), beta = "
-                       f"{r['beta']:.3f} ({r['beta_low']:.3f} - {r['beta_high']:.3f}), "
-                       f"c.o.v. {r['cov']:.3f}, {int(r['n_runs']):,} runs.")
+    for name, table in _variant_tables(result, "reliability"):
+        for _, r in table.iterrows():
+            out.append(f"{name}: " + _sentence(r, event, s["conf_level"]))
     return out
+
+
+def _sentence(r, event, conf):
+    if r["method"] == "form":
+        return f"FORM: beta = {r['beta']:.3f}, P_f = {r['p_f']:.3g} ({r['note']})."
+    if r["cov"] != r["cov"] and r["method"] == "mc":   # NaN: no failure observed
+        return (f"no failure ({event.describe()}) in {int(r['n_runs']):,} runs: "
+                f"P_f <= {r['p_f']:.3g} ({conf:.0%}, one-sided), beta >= {r['beta']:.3f}.")
+    return (f"{r['method']}: P_f = P({event.describe()}) = {r['p_f']:.4g} ({conf:.0%}: "
+            f"{r['low']:.4g} - {r['high']:.4g}), beta = {r['beta']:.3f} "
+            f"({r['beta_low']:.3f} - {r['beta_high']:.3f}), c.o.v. {r['cov']:.3f}, "
+            f"{int(r['n_runs']):,} runs.")
 
 
 def report(result):
@@ -199,18 +210,20 @@ def report(result):
                         "coefficient of variation reaches target_cov (or at max_runs); its "
                         "interval is Clopper-Pearson's, exact, and beta = -Phi^-1(P_f). FORM "
                         "linearises the limit state at the design point in the inputs' "
-                        "standard normal space (improved HL-RF, central differences): "
-                        "P_f,FORM = Phi(-beta_FORM) has no interval, and differs from the "
-                        "sampled P_f where the limit state is curved there."),
-                  tables=[("reliability.csv", result.tables["reliability"])])
+                        "standard normal space (SLSQP or improved HL-RF, central "
+                        "differences): P_f,FORM = Phi(-beta_FORM) has no interval, and "
+                        "differs from the sampled P_f where the limit state is curved there. "
+                        "Variants' tables are in variants/<name>/."),
+                  tables=[(f"reliability.csv ({name})", t)
+                          for name, t in _variant_tables(result, "reliability")])
     dp = result.tables.get("design_point")
     if dp is not None:
-        sec.tables.append(("design_point.csv: the most likely failure point (x_star, in "
-                           "the inputs' units) and the importance factors alpha²", dp))
+        sec.tables.append(("design_point.csv (base): the most likely failure point (x_star, "
+                           "in the inputs' units) and the importance factors alpha²", dp))
         if dp["importance"].notna().all():
             save_figure(plot_importance(dp), result.out_dir / "importance.png")
             sec.figures.append(("importance.png", "FORM importance factors alpha² at the "
-                                "design point: each input's share of beta²."))
+                                "design point (base): each input's share of beta²."))
     return [sec]
 
 
