@@ -24,22 +24,25 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-#: target -> (modules mutated, test files run against each mutant)
+#: target -> (modules mutated, test files (and pytest options) run against each mutant).
+#: The selections leave out the slowest tests of a module where faster ones cover it:
+#: under mutmut's tracing, test_simulate_validation's hypothesis tests took 25-200 s each.
 TARGETS = {
     "model": (["spart_uq/model.py"],
               ["tests/test_model.py", "tests/test_closed_form.py", "tests/test_gain.py",
-               "tests/test_simulate_validation.py", "tests/test_validation_rules.py"]),
+               "tests/test_validation_rules.py", "tests/test_model_pins.py"]),
     "probability": (["spart_uq/probability/*"],
                     ["tests/test_golden.py", "tests/test_sobol_analysis.py",
-                     "tests/test_summary.py", "tests/test_gain.py",
-                     "tests/test_validation_rules.py"]),
-    "store": (["spart_uq/runner/store.py"], ["tests/test_runner.py", "tests/test_store_pins.py"]),
+                     "tests/test_summary.py", "tests/test_gain.py", "tests/test_probability_pins.py",
+                     "-m", "not slow"]),
+    "store": (["spart_uq/runner/store.py"],
+              ["tests/test_runner.py", "tests/test_store_pins.py", "-k", "not dask"]),
     "config": (["spart_uq/studies/config.py"],
                ["tests/test_validation_rules.py", "tests/test_config_pins.py"]),
     "numerics": (["spart_uq/numerics/*"],
                  ["tests/test_closed_form.py", "tests/test_edge_regimes.py",
                   "tests/test_fast_paths.py", "tests/test_kernels.py", "tests/test_accuracy.py",
-                  "tests/test_simulate_validation.py", "tests/test_model.py"]),
+                  "tests/test_model.py"]),
 }
 SCRATCH = Path("/tmp") / "spart_uq_mutation"
 #: mutmut's statuses that count as killed: a test failed, or the mutant ran past its
@@ -67,7 +70,8 @@ def prepare(target, work):
             (work / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(REPO / f, work / f)
     modules, tests = TARGETS[target]
-    tests = [t for t in tests if (work / t).exists()]
+    # test files not written yet are left out; options (-m, -k and their values) stay
+    tests = [t for t in tests if not t.startswith("tests/") or (work / t).exists()]
     text = (work / "pyproject.toml").read_text()
     start = text.find("\n[tool.mutmut]")
     if start >= 0:   # the repository's all-targets section is replaced by the target's

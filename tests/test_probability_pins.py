@@ -1,0 +1,104 @@
+"""spart_uq.probability pinned where the other tests see it only through a study:
+each distribution's quantile function at fixed points against its formula, its
+SALib form and description, and the design helpers' shapes and constants.
+
+Written from mutation testing (docs/mutation.md); the streams themselves are
+pinned in test_golden.py.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from spart_uq.probability import analysis, sampling
+from spart_uq.probability.distributions import PARAMETERS, SALIB_NAME, make_distribution
+
+U = np.array([0.0, 1e-13, 0.1, 0.5, 0.9, 1.0])
+U_CLIPPED = np.clip(U, 1e-12, 1 - 1e-12)
+
+CASES = {
+    "uniform": ({"low": 2.0, "high": 6.0}, lambda u: 2.0 + 4.0 * u),
+    "triangular": ({"low": 1.0, "mode": 2.0, "high": 5.0},
+                   lambda u: stats.triang.ppf(u, 0.25, 1.0, 4.0)),
+    "normal": ({"mean": 3.0, "sd": 2.0}, lambda u: 3.0 + 2.0 * stats.norm.ppf(u)),
+    "truncnorm": ({"mean": 3.0, "sd": 2.0, "low": 1.0, "high": 4.0},
+                  lambda u: stats.truncnorm.ppf(u, -1.0, 0.5, loc=3.0, scale=2.0)),
+    "lognormal": ({"mu": 1.0, "sigma": 0.5}, lambda u: np.exp(1.0 + 0.5 * stats.norm.ppf(u))),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_quantile_function_is_the_law_s(name):
+    params, ppf = CASES[name]
+    d = make_distribution("inputs.x", {"dist": name, **params, "why": "a test"})
+    np.testing.assert_allclose(d.ppf(U), ppf(U_CLIPPED), rtol=1e-14, atol=0)
+    assert d.bounded is (name in ("uniform", "triangular", "truncnorm"))
+    assert np.all(np.isfinite(d.ppf([0.0, 1.0])))
+
+
+def test_laws_and_their_parameters():
+    assert PARAMETERS == {"uniform": ("low", "high"), "triangular": ("low", "mode", "high"),
+                          "normal": ("mean", "sd"), "truncnorm": ("mean", "sd", "low", "high"),
+                          "lognormal": ("mu", "sigma")}
+    assert SALIB_NAME == {"uniform": "unif", "triangular": "triang", "normal": "norm",
+                          "truncnorm": "truncnorm", "lognormal": "lognorm"}
+
+
+def test_salib_form_and_description():
+    def make(name):
+        return make_distribution("inputs.x", {"dist": name, **CASES[name][0]})
+    assert make("uniform").salib() == ("unif", [2.0, 6.0])
+    assert make("triangular").salib() == ("triang", [1.0, 5.0, 0.25])
+    assert make("normal").salib() == ("norm", [3.0, 2.0])
+    assert make("truncnorm").salib() == ("truncnorm", [1.0, 4.0, 3.0, 2.0])
+    assert make("lognormal").salib() == ("lognorm", [1.0, 0.5])
+    assert make("truncnorm").describe() == "truncnorm(mean=3, sd=2, low=1, high=4)"
+    assert make("triangular").describe() == "triangular(low=1, mode=2, high=5)"
+
+
+def test_triangular_mode_may_sit_at_either_end():
+    for mode in (1.0, 5.0):
+        d = make_distribution("inputs.x", {"dist": "triangular", "low": 1.0, "mode": mode,
+                                           "high": 5.0})
+        assert d.ppf([0.5])[0] == pytest.approx(stats.triang.ppf(0.5, (mode - 1) / 4, 1.0, 4.0))
+
+
+def test_design_helpers():
+    assert sampling.MC_BLOCK == 4096
+    assert sampling.unit_problem(["a", "b"]) == {"num_vars": 2, "names": ["a", "b"],
+                                                 "bounds": [[0.0, 1.0], [0.0, 1.0]]}
+    assert sampling.sobol_design(("a", "b"), 16, second_order=True, seed=1).shape == (96, 2)
+    assert sampling.sobol_design(("a", "b"), 16, second_order=False, seed=1).shape == (64, 2)
+    assert sampling.sobol_design(("a", "b"), 16, second_order=True, seed=1,
+                                 replicates=3).shape == (288, 2)
+    assert sampling.morris_design(("a", "b", "c"), 5, levels=4, seed=1).shape == (20, 3)
+    assert analysis.sobol_rows_per_base(3, True) == 8
+    assert analysis.sobol_rows_per_base(3, False) == 5
+    assert analysis.GAIN_BAND == (0.08, 0.10)
+    assert analysis.BOOTSTRAP_MAX == 20_000
+
+
+@pytest.mark.parametrize("start, stop", [(0, 0), (0, 1), (4095, 4097), (5000, 13000)])
+def test_random_rows_are_their_blocks(start, stop):
+    """Row i is row i % MC_BLOCK of block i // MC_BLOCK's own stream."""
+    rows = sampling.random_rows(2, start, stop, seed=9)
+    assert rows.shape == (stop - start, 2)
+    for i in {start, stop - 1} if stop > start else ():
+        block = np.random.default_rng(np.random.SeedSequence(9, spawn_key=(3, i // 4096)))
+        np.testing.assert_array_equal(rows[i - start], block.random((4096, 2))[i % 4096])
+
+
+def test_int_seed_is_odd_and_from_its_own_stream():
+    s = sampling._int_seed(5, 0)
+    state = int(np.random.SeedSequence(5, spawn_key=(0,)).generate_state(1, np.uint32)[0])
+    assert s == state | 1 and s % 2 == 1
+
+
+def test_summary_of_no_value_and_of_one():
+    none = analysis.summarize(np.array([math.nan, math.inf]), output="L_tot")
+    assert none.statistic.tolist() == ["n_runs", "n_ok"] and none.value.tolist() == [2, 0]
+    one = analysis.summarize(np.array([3.0]), output="L_tot").set_index("statistic")
+    assert one.loc["mean", "value"] == 3.0 and math.isnan(one.loc["sd", "value"])
