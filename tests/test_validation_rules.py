@@ -8,6 +8,7 @@ line on stderr, exit status 2, nothing written.
 """
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from spart_uq.studies.run import check_study
 from spart_uq.terminal import main
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "validation.md"
+#: the exact message of each rule's case, stored (tests/golden/README.md)
+MESSAGES = Path(__file__).resolve().parent / "golden" / "validation_messages.json"
 
 BASE = """
 [study]
@@ -226,6 +229,39 @@ def test_simulate_rule(rule):
         call()
     for word in words:
         assert word in str(info.value), f"{rule}: {word!r} not in {info.value}"
+
+
+def _lists_cut(msg):
+    """The message with its lists of allowed names cut out: the methods, sections and
+    keys grow as methods are registered (studies/methods/), which is not a change
+    of the rule's message."""
+    return re.sub(r"(allowed: |must be one of )[^;]*", r"\1...", msg)
+
+
+def messages():
+    """{rule id: the message its case raises, lists cut}, for the stored file."""
+    out = {}
+    for rule in STUDY_RULES:
+        try:
+            parse_study(bad_text(rule), path="studies/bad.toml")
+        except StudyError as e:
+            out[rule] = _lists_cut(str(e))
+    for rule in SIM_RULES:
+        try:
+            RULES[rule][1]()
+        except (ValueError, TypeError) as e:
+            out[rule] = _lists_cut(f"{type(e).__name__}: {e}")
+    return out
+
+
+def test_every_message_is_the_stored_one():
+    """The whole text a user reads, not only its key words: a rephrased message
+    regenerates the file (python tests/golden/regenerate.py messages)."""
+    stored = json.loads(MESSAGES.read_text(encoding="utf-8"))
+    fresh = messages()
+    assert sorted(fresh) == sorted(stored)
+    for rule in fresh:
+        assert fresh[rule] == stored[rule], rule
 
 
 def test_rule_FILE_READ(tmp_path):

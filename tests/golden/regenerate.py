@@ -2,6 +2,7 @@
 
     python tests/golden/regenerate.py            # everything
     python tests/golden/regenerate.py streams    # only streams.json
+    python tests/golden/regenerate.py messages   # only validation_messages.json
     python tests/golden/regenerate.py sobol lhs  # only those studies
 
 Run it only for a deliberate change of a stream, an estimator or the model,
@@ -26,6 +27,12 @@ def write_streams():
     print(f"wrote {path}")
 
 
+def write_messages():
+    import test_validation_rules as rules
+    rules.MESSAGES.write_text(json.dumps(rules.messages(), indent=1) + "\n", encoding="utf-8")
+    print(f"wrote {rules.MESSAGES}")
+
+
 def write_study(method):
     folder = _golden.GOLDEN / method
     folder.mkdir(exist_ok=True)
@@ -39,13 +46,18 @@ def write_study(method):
 
 
 def main(argv):
-    what = argv or ["streams", *_golden.STUDIES]
-    unknown = set(what) - {"streams", *_golden.STUDIES}
+    what = argv or ["streams", "messages", *_golden.STUDIES]
+    unknown = set(what) - {"streams", "messages", *_golden.STUDIES}
     if unknown:
         raise SystemExit(f"unknown golden set(s) {sorted(unknown)}; "
-                         f"allowed: streams, {', '.join(_golden.STUDIES)}")
+                         f"allowed: streams, messages, {', '.join(_golden.STUDIES)}")
     for w in what:
-        write_streams() if w == "streams" else write_study(w)
+        if w == "streams":
+            write_streams()
+        elif w == "messages":
+            write_messages()
+        else:
+            write_study(w)
 
 
 if __name__ == "__main__":
