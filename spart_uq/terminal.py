@@ -2,6 +2,7 @@
 
     spart-uq run STUDY.toml [--out DIR] [--jobs N] [--backend loky|dask]
                             [--scheduler ADDRESS] [--chunk-rows N] [--fresh] [--quiet]
+                            [--check]
     spart-uq check STUDY.toml
 
 Bad input (a study file, an option, an output folder) prints one line and
@@ -32,6 +33,8 @@ def _parser():
     r.add_argument("--fresh", action="store_true",
                    help="discard the earlier run in the folder (chunks, tables, figures, report)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--check", action="store_true", help="calibration: check the posterior "
+                   "by importance sampling (10^6 prior draws)")
     c = sub.add_parser("check", help="validate a study file without running it")
     c.add_argument("study")
     return p
@@ -59,7 +62,7 @@ def main(argv=None):
             raise ValueError("--scheduler: needs --backend dask")
         res = run_study(args.study, out=args.out, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, fresh=args.fresh, chunk_rows=args.chunk_rows,
-                        progress=not args.quiet)
+                        progress=not args.quiet, check=args.check)
     except (StudyError, ExecutionError, ValueError, TypeError) as e:
         print(f"spart-uq: error: {e}", file=sys.stderr)
         return 2
@@ -78,6 +81,8 @@ def main(argv=None):
             print(f"spart-uq: warning: chunk files {st.recomputed_foreign} of '{name}' "
                   "belonged to another chunk or run (copied or swapped) and were recomputed",
                   file=sys.stderr)
+    for line in res.warnings:
+        print(f"spart-uq: warning: {line}", file=sys.stderr)
     print(f"report: {res.report}")
     return 0
 

@@ -87,7 +87,10 @@ class Study:
             "needs_gain": self.needs_gain, "model": self.model, "gain": self.gain,
             "scenarios": self.scenarios, "fixed": self.fixed,
             "inputs": {k: [d.name, [float(v) for v in d.params]] for k, d in self.inputs.items()},
-            "design": {k: self.settings[k] for k in DESIGN_KEYS[self.method]},
+            # a key a method sets only when used (montecarlo's posterior) enters only then,
+            # so earlier runs keep their fingerprints
+            "design": {k: self.settings[k] for k in DESIGN_KEYS[self.method]
+                       if k in self.settings},
             # events add columns to the runs; left out when there are none, so that
             # the runs of a file without events keep their fingerprint
             **({"events": {k: e.spec() for k, e in self.events.items()}} if self.events
@@ -181,7 +184,12 @@ def _build(raw, text, path):
     mdl = _model(_table(raw, "model"), "model")
     gain = _gain(_table(raw, "gain"), "gain")
     fixed = _fixed(_table(raw, "fixed"))
-    inputs = _inputs(_table(raw, "inputs"), fixed, method, allowed_in)
+    extra = REGISTRY[method].extra_inputs  # e.g. calibration's sigma_<output>
+    if extra is not None:
+        allowed_in = tuple(allowed_in) + tuple(extra(outputs))
+    _foreign_sections(raw, method)
+    inputs = _inputs(_table(raw, "inputs"), fixed, method, allowed_in,
+                     posterior="posterior" in raw)
     if test_model != "spart":
         if raw.get("scenario") or fixed or method == "table1":
             raise ValueError(f"study.model: {test_model!r} takes no [scenario], [fixed] or "
@@ -261,7 +269,29 @@ def _check_named(where, k, v):
         raise ValueError(f"{where}: {e}") from None
 
 
-def _inputs(t, fixed, method, allowed=ALL_INPUTS):
+#: Why a study that needs independent inputs refuses a [posterior] (issue 15).
+POSTERIOR_REFUSED = (
+    "posterior: method {method!r} cannot take its inputs from a posterior: Saltelli's and "
+    "Morris's designs move one input at a time with the others held, which needs independent "
+    "inputs, and a posterior's draws are correlated; use a montecarlo study with [posterior] "
+    "and the given-data indices of the dependent-inputs issue (Borgonovo's delta, PAWN, "
+    "RBD-FAST: they take any sample, dependent or not)")
+
+
+def _foreign_sections(raw, method):
+    """Raise for a section that other methods own and ``method`` does not."""
+    own = set(REGISTRY[method].sections)
+    for sec in raw:
+        owners = [n for n, m in REGISTRY.items() if sec in m.sections]
+        if not owners or sec in own:
+            continue
+        if sec == "posterior" and method in ("sobol", "morris"):
+            raise ValueError(POSTERIOR_REFUSED.format(method=method))
+        raise ValueError(f"{sec}: a section of method {', '.join(map(repr, owners))}, but "
+                         f"study.method is {method!r}")
+
+
+def _inputs(t, fixed, method, allowed=ALL_INPUTS, *, posterior=False):
     out = {}
     for k, spec in t.items():
         if k not in allowed:
@@ -275,7 +305,7 @@ def _inputs(t, fixed, method, allowed=ALL_INPUTS):
         if k in model.BOUNDS:
             _check_support(k, d)
         out[k] = d
-    if method != "table1" and not out:
+    if method != "table1" and not out and not posterior:
         raise ValueError("inputs: name at least one uncertain input, e.g. [inputs.F0]")
     if method == "table1" and out:
         raise ValueError("inputs: method 'table1' is deterministic; remove [inputs]")

@@ -38,6 +38,9 @@ class Evaluator:
     test_model: str = "spart"
     events: tuple = ()
     columns: tuple = ()
+    #: (names, (n_draws, k) draws) of a calibration's posterior (``[posterior]``), or None;
+    #: design row r takes posterior row r of a seeded resampling of the draws
+    posterior: tuple | None = None
 
     @property
     def n_runs(self):
@@ -83,6 +86,12 @@ class Evaluator:
     def _evaluate(self, s_idx, runs, u):
         scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
         values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
+        if self.posterior is not None:
+            from ..probability.calibration import resample_rows
+            names, draws = self.posterior
+            rows = np.asarray(runs) % self.n_design
+            joint = resample_rows(draws, int(rows[0]), int(rows[-1]) + 1, seed=self.seed)
+            values.update({n: joint[:, j] for j, n in enumerate(names)})
         res = self.outputs_at(s_idx, values)
         if self.columns:   # skips the inputs' columns and the concatenation
             return pd.DataFrame({c: (np.full(runs.size, s_idx, np.int32) if c == "scenario"

@@ -30,10 +30,11 @@ class StudyResult:
     runs: dict = field(default_factory=dict)
     variants: list = field(default_factory=list)   # (name, model, gain, summary table)
     sample: pd.DataFrame | None = None             # up to FIGURE_ROWS runs, for figures
+    warnings: list = field(default_factory=list)   # lines the command line prints (exit 0)
 
 
 def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fresh=False,
-              chunk_rows=None, progress=True):
+              chunk_rows=None, progress=True, check=False):
     """Run a study file end to end (the ``spart-uq run`` command, as one call).
 
     Parameters
@@ -59,6 +60,9 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
         not depend on it, the folder's chunks do.
     progress : bool, keyword-only
         Show progress bars on stderr.
+    check : bool, keyword-only
+        A calibration's importance-sampling check (``--check``), as
+        ``[calibration] check = true``; other methods refuse it.
 
     Returns
     -------
@@ -88,6 +92,9 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
         study = replace(study, chunk_rows=chunk_rows)
     method = REGISTRY[study.method]
+    if check and "check" not in method.defaults:
+        raise ValueError(f"--check: the importance-sampling check is for calibration studies; "
+                         f"{study.path} is a {study.method!r} study")
     if method.chunked:
         check_pool_options(jobs, backend, scheduler)   # before --fresh deletes anything
     out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
@@ -95,8 +102,11 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     _claim_folder(study, out_dir, fresh)
     result = StudyResult(study, out_dir)
     t0 = time.perf_counter()
-    method.run(study, result, dict(jobs=jobs, backend=backend, scheduler=scheduler,
-                                   fresh=fresh, progress=progress))
+    opts = dict(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
+                progress=progress)
+    if "check" in method.defaults:  # a calibration's --check
+        opts["check"] = check
+    method.run(study, result, opts)
     result.timings["total [s]"] = time.perf_counter() - t0
     _copy_study(path, out_dir)  # only now: a refused folder keeps its own copy
     from .report import write_report
@@ -217,7 +227,7 @@ def _clear_run(out_dir):
     tables, figures, report and study copy (the folder itself and other files stay)."""
     paths = [out_dir / n for n in ("chunks", "variants", "samples.parquet",
                                    "samples.parquet.tmp", "report.md", "report.html",
-                                   "study.toml")]
+                                   "study.toml", "chain", "posterior.parquet")]
     paths += sorted(out_dir.glob("*.csv")) + sorted(out_dir.glob("*.png"))
     for p in paths:
         try:

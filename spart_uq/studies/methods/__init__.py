@@ -46,6 +46,8 @@ class Method:
     report : callable, optional -- ``report(result) -> list[Section]``.
     findings : callable, optional -- ``findings(result) -> list[str]``: plain sentences.
     chunked : bool -- whether it runs through the worker pool (``--jobs``, ``--backend``).
+    extra_inputs : callable, optional -- ``extra_inputs(outputs) -> names``: ``[inputs.*]``
+        it accepts beyond the model's (calibration's ``sigma_<output>``).
     """
 
     name: str
@@ -60,6 +62,7 @@ class Method:
     report: Callable | None = None
     findings: Callable | None = None
     chunked: bool = True
+    extra_inputs: Callable | None = None
 
 
 @dataclass
@@ -76,10 +79,11 @@ class Section:
     tables: list = field(default_factory=list)
 
 
-from . import design, montecarlo, morris, reliability, sobol, table1  # noqa: E402  (they import Method)
+from . import (calibration, design, montecarlo, morris, reliability, sobol,  # noqa: E402
+               table1)  # (they import Method)
 
 REGISTRY = {m.name: m for m in (table1.METHOD, sobol.METHOD, morris.METHOD, montecarlo.METHOD,
-                                 reliability.METHOD, design.METHOD)}
+                                reliability.METHOD, design.METHOD, calibration.METHOD)}
 
 
 def get(name):

@@ -19,7 +19,17 @@ def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows):
     """The chunk task of one variant of ``study`` over ``scenarios``."""
     return Evaluator(tuple(study.names), tuple(study.inputs.values()), scenarios, mdl,
                      gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
-                     study.test_model, tuple(study.events.values()))
+                     study.test_model, tuple(study.events.values()),
+                     posterior=posterior_draws(study))
+
+
+def posterior_draws(study):
+    """(names, draws) of the study's ``[posterior]`` (montecarlo), or None."""
+    post = study.settings.get("posterior")
+    if not post:
+        return None
+    from ...probability.calibration import read_posterior
+    return tuple(post["inputs"]), read_posterior(post["file"], post["inputs"])
 
 
 def run_chunked(study, result, opts, design, analyse):

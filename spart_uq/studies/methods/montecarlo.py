@@ -44,9 +44,16 @@ def findings(result):
     return montecarlo_findings(result)
 
 
+def parse(raw, study):
+    """``[posterior]``: see :func:`._posterior.parse`."""
+    from . import _posterior
+    return _posterior.parse(raw, study)
+
+
 METHOD = Method(
     name="montecarlo",
     defaults={"N": 10000, "sampling": "random", "conf_level": 0.95},
-    design_keys=("N", "sampling"),
+    design_keys=("N", "sampling", "posterior"),
+    sections=("posterior",),
     choices={"sampling": ("random", "lhs")},
-    run=run, report=report, findings=findings)
+    run=run, report=report, findings=findings, parse=parse)
