@@ -51,6 +51,7 @@ def _chain(logpost, seed, steps=250, walkers=8, **kw):
                           target_ess=10**9, progress=False, **kw)
 
 
+@pytest.mark.slow
 def test_credible_intervals_cover_the_truth_at_the_nominal_rate():
     """40 data sets from truths drawn from the prior: each 90 % interval of t0 and
     t1 covers its truth; 80 intervals, a 99.9 % binomial band around 72."""
@@ -68,6 +69,7 @@ def test_credible_intervals_cover_the_truth_at_the_nominal_rate():
     assert sum(hits) == 73  # golden: the seeded test itself is pinned
 
 
+@pytest.mark.slow
 def test_chain_matches_the_conjugate_posterior_and_a_pinned_golden_chain():
     rng = np.random.default_rng(5)
     y = 0.3 + 1.7 * X + rng.normal(0, NOISE, X.size)
@@ -87,6 +89,7 @@ GOLDEN_LAST = [0.36694021399412813, 1.7928113229958282]
 GOLDEN_BURN = 86
 
 
+@pytest.mark.slow
 def test_resumed_chain_equals_an_uninterrupted_one(tmp_path):
     rng = np.random.default_rng(6)
     lp = Linear(0.3 + 1.7 * X + rng.normal(0, NOISE, X.size))
@@ -107,6 +110,7 @@ def test_resumed_chain_equals_an_uninterrupted_one(tmp_path):
         _chain(lp, seed=9, steps=750, folder=tmp_path / "a", fingerprint={"case": 2})
 
 
+@pytest.mark.slow
 def test_importance_check_agrees_with_the_chain():
     rng = np.random.default_rng(8)
     lp = Linear(0.3 + 1.7 * X + rng.normal(0, NOISE, X.size))
@@ -131,6 +135,7 @@ TESTS = {"M0": np.array([300.0, 450.0, 533.0, 612.0]), "M_ch": np.array([0.0, 30
          "V_ent": np.array([300.0, 320.0, 280.2, 260.3])}
 
 
+@pytest.mark.slow
 def test_real_model_recovers_the_soil_and_returns_the_prior_of_mu0():
     """Under constant spin mu0 enters no depth: its posterior is its prior (sd ratio 1);
     F0 and B, which the depths inform, are recovered within their 90 % intervals."""

@@ -1,5 +1,7 @@
 """The calibration study method end to end: files, report, resume, --check, bad input,
-and its posterior fed to a montecarlo study (and refused by sobol)."""
+and its posterior fed to a montecarlo study (and refused by sobol).
+
+The runs are marked slow (tests/conftest.py); the bad-input cases are not."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -72,6 +74,7 @@ def calibrated(tmp_path_factory):
     return study, out, rc
 
 
+@pytest.mark.slow
 def test_run_writes_every_output_and_says_it_did_not_converge(calibrated, capsys):
     study, out, rc = calibrated
     assert rc == 0
@@ -101,6 +104,7 @@ def test_run_writes_every_output_and_says_it_did_not_converge(calibrated, capsys
 GOLDEN_F0_MEAN = 26658.35383322543
 
 
+@pytest.mark.slow
 def test_the_unconverged_warning_is_printed(tmp_path, capsys):
     study = _write(tmp_path / "s")
     assert main(["run", str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 0
@@ -108,6 +112,7 @@ def test_the_unconverged_warning_is_printed(tmp_path, capsys):
     assert "spart-uq: warning: calibration 'base' did not converge in 250 steps" in err
 
 
+@pytest.mark.slow
 def test_a_second_run_resumes_and_gives_the_same_posterior(calibrated, tmp_path):
     study, out, _ = calibrated
     before = pd.read_parquet(out / "posterior.parquet")
@@ -117,6 +122,7 @@ def test_a_second_run_resumes_and_gives_the_same_posterior(calibrated, tmp_path)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "posterior.parquet"), before)
 
 
+@pytest.mark.slow
 def test_montecarlo_takes_the_joint_draws_and_sobol_refuses_them(calibrated, tmp_path, capsys):
     _, out, _ = calibrated
     mc = tmp_path / "mc.toml"
