@@ -141,3 +141,15 @@ def test_html_escapes_text(tmp_path):
     md, html = render(tmp_path, title="t", description="a <b> & c", findings=["x < 1"],
                       sections=[], settings=Section("Settings"))
     assert "a &lt;b&gt; &amp; c" in html and "x &lt; 1" in html
+
+
+def test_table1_findings_name_the_worst_cell_and_the_misprint():
+    t = pd.DataFrame({"row": [2, 5, 4], "quantity": ["L_tot", "L_ps", "L_in"],
+                      "paper": [139.9, 319.3, 6.4], "model": [140.6, 299.4, 65.78],
+                      "rel_dev": [0.005, -0.0623, 9.28], "kind": ["check", "check", "misprint"],
+                      "within_tol": [True, True, False]})
+    assert fd.table1(t, 0.07) == [
+        "The model reproduces 2 of the 2 checked cells of the paper's Table 1 within 7%; the "
+        "largest deviation is -6.2% (L_ps, row 5).",
+        "Row 4's L_in = 6.4 m breaks its column's trend: the model gives 65.8 m, a misprint of "
+        "the paper."]

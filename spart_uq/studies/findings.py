@@ -167,9 +167,9 @@ def table1(t, tolerance):
     """The Table 1 reproduction in two sentences, from table1.csv."""
     checked = t[t.kind == "check"]
     worst = checked.loc[checked.rel_dev.abs().idxmax()]
-    text = [f"{int(checked.within_tol.sum())} of the {len(checked)} checked cells of the "
-            f"paper's Table 1 lie within {tolerance:.0%} of the model; the largest deviation "
-            f"is {worst.rel_dev:+.1%} ({worst.quantity}, row {worst.row})."]
+    text = [f"The model reproduces {int(checked.within_tol.sum())} of the {len(checked)} "
+            f"checked cells of the paper's Table 1 within {tolerance:.0%}; the largest "
+            f"deviation is {worst.rel_dev:+.1%} ({worst.quantity}, row {worst.row})."]
     mis = t[t.kind == "misprint"]
     for _, r in mis.iterrows():
         text.append(f"Row {r.row}'s {r.quantity} = {r.paper:g} m breaks its column's trend: "
