@@ -37,6 +37,7 @@ def ishigami_report(tmp_path_factory):
     return run_study(path, out=folder / "out", jobs=1, progress=False)
 
 
+@pytest.mark.slow   # a study, then a browser
 def test_report_html_renders_in_chromium(ishigami_report):
     if find_chromium() is None:
         pytest.skip("no Chromium on this machine (Debian: apt-get install chromium)")
