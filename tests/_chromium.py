@@ -44,8 +44,8 @@ class Browser:
         to_child, from_child = r, w
         wire = f'exec 3<&{r} 4>&{w} {r}<&- {w}>&-; exec "$@"'
         self.proc = subprocess.Popen(
-            [shutil.which("bash") or "/bin/bash", "-c", wire, "bash", executable, *FLAGS, f"--user-data-dir={self.profile}",
-             "about:blank"],
+            [shutil.which("bash") or "/bin/bash", "-c", wire, "bash", executable, *FLAGS,
+             f"--user-data-dir={self.profile}", "about:blank"],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             pass_fds=(r, w))
         os.close(to_child)

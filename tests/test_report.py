@@ -23,7 +23,8 @@ TESTS = Path(__file__).parent
     (1024.0, None, "1,024"), (np.int64(131072), None, "131,072"),
     (142.4567, None, "142.5"), (0.0009766, None, "0.0009766"), (12345.6, None, "12,346"),
     (2.088e-05, None, "2.088e-05"), (3.9e-17, 0.6, "0"), (-6.9e-18, 0.2, "0"),
-    (1.5e-7, 1.5e-7, "1.500e-07"), (2.5e7, None, "25,000,000"), (2.5e7 + 0.5, None, "2.500e+07"), (True, None, "True"),
+    (1.5e-7, 1.5e-7, "1.500e-07"), (2.5e7, None, "25,000,000"),
+    (2.5e7 + 0.5, None, "2.500e+07"), (True, None, "True"),
     (np.inf, None, "inf")])
 def test_fmt_number_reads_as_a_person_writes(value, scale, text):
     assert fmt_number(value, scale) == text

@@ -18,8 +18,8 @@ GAIN_BAND = (0.08, 0.10)  # the paper's claimed spin gain, 8-10 %
 #: Values up to which summary intervals are bootstrapped.  Beyond, the normal
 #: interval of the mean and the order-statistic interval of each quantile are
 #: as good (n q(1 - q) >= 950 order statistics around q05 at the threshold) and
-#: cost one sort instead of 200 resamples: at 10^6 values the bootstrap took
-#: 7 s an output.
+#: cost one sort instead of 200 resamples of the whole sample, which at 10^6
+#: values would dominate the analysis (docs/statistics.md).
 BOOTSTRAP_MAX = 20_000
 _BOOT_BLOCK = 4_000_000    # resampled values held at once (32 MB)
 INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]

@@ -161,8 +161,8 @@ class LokyPool:
 
         # One chunk per batch and one more queued per worker: a worker that finishes
         # starts its next chunk at once instead of waiting for the parent to write
-        # the last one (with pre_dispatch="n_jobs", 2 workers gave 1.56x one worker
-        # at 10^7 runs).  A dead worker is blamed on the running and queued chunks;
+        # the last one (with pre_dispatch="n_jobs" the workers sat idle in turn:
+        # docs/benchmarks.md, "Batch runs").  A dead worker is blamed on the running and queued chunks;
         # each is then retried alone, which finds the culprit.
         with _children_ignore_sigint():  # the pool's workers start here
             results = self._parallel(pre_dispatch="2*n_jobs")(calls())

@@ -164,9 +164,9 @@ def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame,
 
     Used where the chunk is computed on this machine (loky workers, a run in
     one process).  The bytes are those of :func:`encode_chunk`, hashed as they
-    are written: no in-memory copy of the file, whose growing buffer cost a
-    10^5-row chunk ~40 ms of page faults (40 new chunks of a study: 86 -> 45 ms
-    each to encode, hash and write).
+    are written: no in-memory copy of the file, because a buffer that grows to
+    the file's size page-faults its way there on every chunk, about as long as
+    the encoding itself (docs/benchmarks.md, "Chunk storage").
     Atomic and with the same errors as :func:`write_chunk`; TypeError as
     :func:`encode_chunk`.  ``place``: where the chunk belongs (written into the
     sidecar; see :class:`ChunkPlace`).
@@ -210,10 +210,11 @@ def parquet_options(schema):
     (run, scenario, status: the ones worth filtering on), dictionary encoding
     only for those of few distinct values (not for the 64-bit run ids).
 
-    Dictionary-encoding random floats costs ~6x the time of writing them and
-    saves nothing (measured on a 250k-row study chunk: 0.40 s -> 0.07 s); their
-    statistics were a third of the encoding time of a 10^5-row chunk (30 -> 19
-    ms).  Run ids are unique, so their dictionary is all cost (28 -> 24 ms).
+    Random floats have no repeated values to share a dictionary, so encoding
+    them with one costs several times the writing and saves nothing; nothing
+    filters on their min/max, which are a large share of the encoding time.  Run
+    ids are unique, so their dictionary is all cost too (docs/benchmarks.md,
+    "Chunk storage").
     """
     keep = [f.name for f in schema if not pa.types.is_floating(f.type)]
     few = [f.name for f in schema

@@ -34,15 +34,15 @@ SOBOL_SUMMARY_NOTE = (
     "that independent draws would need for the same precision. The scrambled Sobol' base "
     "points are not independent draws either: the interval of a smooth statistic such as the "
     "mean is conservative, but the probability of a narrow band can vary from one design to "
-    "the next by more than its interval says (README); a montecarlo study gives independent "
-    "draws.")
+    "the next by more than its interval says (docs/statistics.md); a montecarlo study gives "
+    "independent draws.")
 MORRIS_SUMMARY_NOTE = (
     "These statistics are over the points of the Morris design. Those lie on a {levels}-level "
     "grid and share all but one coordinate with their neighbours along each trajectory, so "
     "they describe the design, not the distribution of the outputs, and have no intervals; "
     "a montecarlo or sobol study estimates that distribution.")
 UNITS_NOTE = "Depths are in m, T_ps in s; G is a ratio (0.024 is a gain of 2.4 %)."
-#: What the Sobol' `conf` column is worth (measured on the flagship, README).
+#: What the Sobol' `conf` column is worth (measured on the flagship: docs/statistics.md).
 SOBOL_CONF_NOTE = (
     "The bootstrap, as SALib's, resamples the base points as if they were independent draws. "
     "Scrambled Sobol' points are spread more evenly than that, so for a smooth output these "
@@ -50,7 +50,8 @@ SOBOL_CONF_NOTE = (
     "24 seeds of the design 3-100 times less than the half-widths imply. For intervals from the "
     "design's own spread, set `replicates` in [sobol] (16 or more).")
 
-#: The same for conf_method = "asymptotic" (measured: tests/test_sobol_asymptotic.py, README).
+#: The same for conf_method = "asymptotic" (measured: tests/test_sobol_asymptotic.py,
+#: docs/sobol_intervals.md).
 ASYMPTOTIC_CONF_NOTE = (
     "Like the bootstrap it treats the base points as independent draws, and it gives the "
     "same half-widths as a 1000-resample bootstrap to within a few per cent (on the flagship "
@@ -77,7 +78,7 @@ def indices_note(study):
                 f"{s['conf_level']:.0%} Student-t interval over them (t with "
                 f"{s['replicates'] - 1} degrees of freedom): the designs' real spread. With "
                 "fewer than about 16 replicates the interval is itself rough, and too narrow "
-                "where a few scrambles are far off (README).")
+                "where a few scrambles are far off (docs/statistics.md).")
     if s.get("conf_method") == "asymptotic":
         return (f"`conf` is the half-width of each index's {s['conf_level']:.0%} asymptotic "
                 "interval: the delta method of the estimator, the normal limit of the "
