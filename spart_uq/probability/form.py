@@ -103,14 +103,18 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3, metho
         raise ValueError(f"method: must be 'hlrf' or 'slsqp'; got {method!r}")
     g_u = lambda U: g(to_physical(U, dists))  # noqa: E731
     u = np.zeros(d) if u0 is None else np.asarray(u0, float).copy()
-    if method == "slsqp":
-        u, gv, grad, g0_sign, converged, it, evals, message = _slsqp(g_u, u, tol, max_iter, h)
-        if u0 is not None:   # beta's sign is g's at the origin, not at the start
-            g0_sign = np.sign(g_u(np.zeros((1, d)))[0])
-        return _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message)
+    search = _slsqp if method == "slsqp" else _hlrf
+    u, gv, grad, g0_sign, converged, it, evals, message = search(g_u, u, tol, max_iter, h)
+    if u0 is not None:   # beta's sign is g's at the origin, not at the start
+        g0_sign = np.sign(g_u(np.zeros((1, d)))[0])
+    return _finish(names, dists, u, gv, grad, g0_sign, converged, it, evals, message)
+
+
+def _hlrf(g_u, u, tol, max_iter, h):
+    """Improved HL-RF from ``u``: (u, g, grad, sign of g at the start, converged,
+    iterations, evaluations, message)."""
     gv, grad = _value_and_gradient(g_u, u, h)
-    evals, scale = 2 * d + 1, max(abs(gv), 1e-300)
-    g0_sign = np.sign(gv) if u0 is None else np.sign(g_u(np.zeros((1, d)))[0])
+    evals, scale, g0_sign = 2 * u.size + 1, max(abs(gv), 1e-300), np.sign(gv)
     converged, message, it = False, "", 0
     for it in range(1, max_iter + 1):
         if not (np.isfinite(gv) and np.all(np.isfinite(grad))):
@@ -122,18 +126,11 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3, metho
             break
         step = (grad @ u - gv) / norm2 * grad - u
         c = 2.0 * np.linalg.norm(u) / np.sqrt(norm2) + 10.0
-        merit = 0.5 * u @ u + c * abs(gv)
-        lam = 1.0
-        for _ in range(10):   # backtracking: halve the step until the merit falls
-            trial = u + lam * step
-            g_trial = float(g_u(trial[None, :])[0])
-            evals += 1
-            if np.isfinite(g_trial) and 0.5 * trial @ trial + c * abs(g_trial) < merit:
-                break
-            lam /= 2
+        lam, n_tries = _backtrack(g_u, u, step, 0.5 * u @ u + c * abs(gv), c)
+        evals += n_tries
         u_new = u + lam * step
         gv, grad = _value_and_gradient(g_u, u_new, h)
-        evals += 2 * d + 1
+        evals += 2 * u.size + 1
         moved = np.linalg.norm(u_new - u)
         u = u_new
         if moved < tol * max(1.0, np.linalg.norm(u)) and abs(gv) < max(tol * scale, 1e-12):
@@ -141,10 +138,23 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3, metho
             break
     else:
         message = f"did not converge in {max_iter} iterations (|g| = {abs(gv):.3g})"
-    return _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message)
+    return u, gv, grad, g0_sign, converged, it, evals, message
 
 
-def _finish(names, dists, g_u, u, gv, grad, g0_sign, converged, it, evals, message):
+def _backtrack(g_u, u, step, merit, c, tries=10):
+    """The step length (halved until the merit 0.5|u|^2 + c|g| falls) and the
+    limit-state values it cost."""
+    lam = 1.0
+    for k in range(1, tries + 1):
+        trial = u + lam * step
+        g_trial = float(g_u(trial[None, :])[0])
+        if np.isfinite(g_trial) and 0.5 * trial @ trial + c * abs(g_trial) < merit:
+            return lam, k
+        lam /= 2
+    return lam, tries
+
+
+def _finish(names, dists, u, gv, grad, g0_sign, converged, it, evals, message):
     """The FormResult at the last iterate: beta signed by g(0), alpha from the gradient."""
     norm = np.linalg.norm(grad)
     alpha = (-grad / norm if norm > 0 and np.all(np.isfinite(grad))
