@@ -292,3 +292,36 @@ def test_figure_functions_take_data_and_ax():
         plot_event_cdfs(df, "y", "e")
     with pytest.raises(TypeError, match="DataFrame"):
         plot_design_curve({"value": [1]}, 0.95)
+
+
+def _fake_posterior(path, n=2000):
+    """A posterior.parquet of correlated F0, B draws, as the calibration writes them."""
+    rng = np.random.default_rng(0)
+    F0 = rng.normal(27500.0, 1500.0, n)
+    B = 11.087 * (0.5 + 0.5 * F0 / 27500.0) + rng.normal(0.0, 0.3, n)
+    pd.DataFrame({"walker": np.arange(n) % 32, "step": np.arange(n) // 32, "F0": F0, "B": B,
+                  "log_posterior": 0.0}).to_parquet(path)
+
+
+def test_reliability_and_design_take_a_posterior(tmp_path):
+    _fake_posterior(tmp_path / "posterior.parquet")
+    head = RELIABILITY[:RELIABILITY.index("[inputs.F0]")]
+    rest = INPUTS[INPUTS.index("[inputs.mu0]"):]
+    text = (head.format(depth=120.0, cov=0.1, max_runs=100000)
+            + '[posterior]\nfile = "posterior.parquet"\n' + rest)
+    res = run_study(write(tmp_path, text), out=tmp_path / "r", jobs=1, progress=False)
+    t = res.tables["reliability"]
+    assert t.iloc[0]["method"] == "mc" and t.iloc[0]["p_f"] > 0
+    assert t.iloc[1]["method"] == "form" and "not run" in t.iloc[1]["note"]
+    with pytest.raises(StudyError, match="reliability.method: 'subset'"):
+        parse_study(text.replace('target_cov', 'method = "subset"\ntarget_cov'),
+                    path=str(tmp_path / "s.toml"))
+    dhead = DESIGN[:DESIGN.index("[inputs.F0]")]
+    dtext = (dhead.format(values="[20.0, 30.0, 40.0]", target=0.9)
+             + '[posterior]\nfile = "posterior.parquet"\n' + rest)
+    a = run_study(write(tmp_path, dtext, "d.toml"), out=tmp_path / "d", jobs=1,
+                  progress=False).tables["design_curve"]
+    b = run_study(write(tmp_path, dtext, "d.toml"), out=tmp_path / "d2", jobs=2,
+                  progress=False).tables["design_curve"]
+    pd.testing.assert_frame_equal(a, b)
+    assert np.all(np.diff(a[a["event"] == "reach"]["successes"]) >= 0)

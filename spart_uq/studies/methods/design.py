@@ -21,7 +21,8 @@ def parse(raw, study):
     from ... import model
     from ...probability.reliability import grid_values
     from ..config import ALL_INPUTS
-    s = dict(study.settings)
+    from . import _posterior
+    s = _posterior.parse(raw, study)   # [posterior]: a calibration's draws as inputs
     t = raw.get("design", {})
     var = s["variable"]
     if var not in ALL_INPUTS:
@@ -30,6 +31,9 @@ def parse(raw, study):
     if var in study.inputs:
         raise ValueError(f"design.variable: {var!r} is also an uncertain input; the design "
                          "variable takes the listed values, remove [inputs." + var + "]")
+    if var in (s.get("posterior") or {}).get("inputs", ()):
+        raise ValueError(f"design.variable: {var!r} is also drawn from the [posterior]; name "
+                         "its other inputs in posterior.inputs")
     if var in study.fixed:
         raise ValueError(f"design.variable: {var!r} is also in [fixed]; the design variable "
                          "takes the listed values, remove it there")
@@ -199,5 +203,6 @@ METHOD = Method(
     name="design",
     defaults={"variable": "M_ch", "values": None, "event": None, "target": 0.95, "N": 100_000,
               "conf_level": 0.95},
-    design_keys=("variable", "values", "event", "N"),
+    design_keys=("variable", "values", "event", "N", "posterior"),
+    sections=("posterior",),
     parse=parse, run=run, report=report, findings=findings)

@@ -20,7 +20,12 @@ _SUBSET_KEY = 7      # spawn key of subset simulation's stream (sampling.py uses
 
 
 def parse(raw, study):
-    s = dict(study.settings)
+    from . import _posterior
+    s = _posterior.parse(raw, study)   # [posterior]: a calibration's draws as inputs
+    if s.get("posterior") and s["method"] == "subset":
+        raise ValueError("reliability.method: 'subset' walks the independent inputs' standard "
+                         "normal space, which a posterior's correlated draws do not have; use "
+                         "method = \"mc\" with [posterior]")
     if s["event"] not in study.events:
         known = ", ".join(study.events) or "none: add [events.NAME]"
         raise ValueError(f"reliability.event: {s['event']!r} is not an event of the file; "
@@ -65,7 +70,12 @@ def run_variant(study, name, mdl, gain, folder, result, opts):
     else:
         folder.mkdir(parents=True, exist_ok=True)
         rows.append(_subset(study, ev, event))
-    if s["form"]:
+    if s["form"] and s.get("posterior"):
+        rows.append({"method": "form", "p_f": float("nan"), "low": float("nan"),
+                     "high": float("nan"), "beta": float("nan"), "n_runs": 0,
+                     "cov": float("nan"), "note": "not run: FORM needs independent inputs, "
+                     "and the posterior's draws are correlated"})
+    elif s["form"]:
         res = _form(study, ev, event)
         rows.append(_form_row(res))
         out["design_point"] = res.design_point().assign(
@@ -231,7 +241,8 @@ METHOD = Method(
     name="reliability",
     defaults={"event": "", "method": "mc", "target_cov": 0.05, "max_runs": 10_000_000,
               "conf_level": 0.95, "form": True, "form_method": "slsqp", "subset_n": 10_000},
-    design_keys=("event", "method", "max_runs", "subset_n"),
+    design_keys=("event", "method", "max_runs", "subset_n", "posterior"),
+    sections=("posterior",),
     choices={"method": ("mc", "subset"), "form_method": ("slsqp", "hlrf")},
     ranges={"subset_n": (100, None), "max_runs": (1000, None)},
     parse=parse, run=run, report=report, findings=findings)
