@@ -30,18 +30,23 @@ def unit_problem(names):
     return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
 
 
-def sobol_design(names, N, *, second_order, seed, replicates=1):
+def sobol_design(names, N, *, second_order, seed, replicates=1, groups=None):
     """SALib's Saltelli/Sobol' design: (N (2d + 2), d) or (N (d + 2), d) unit points.
 
     ``replicates`` R > 1: R independently scrambled designs of N base points
     each, stacked, (R N (2d + 2), d) or (R N (d + 2), d).  The first is the
-    design of R = 1.
+    design of R = 1.  ``groups`` (one group name per input, SALib's
+    ``problem['groups']``): a group's columns move together, and d in the row
+    counts is the number of groups.
     """
     from SALib.sample import sobol as salib_sobol
+    problem = unit_problem(names)
+    if groups is not None:
+        problem["groups"] = list(groups)
 
     def one(r):
         key = (_SOBOL,) if r == 0 else (_SOBOL, r)
-        return salib_sobol.sample(unit_problem(names), N, calc_second_order=second_order,
+        return salib_sobol.sample(problem, N, calc_second_order=second_order,
                                   scramble=True, seed=_int_seed(seed, *key))
     if replicates == 1:
         return one(0)

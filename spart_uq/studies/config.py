@@ -17,6 +17,7 @@ from ..numerics import ENGINES, INPUTS, OUTPUTS, SPIN_LAWS
 from ..probability.distributions import Distribution, make_distribution
 from ..probability.gain import GAS_INPUTS, TWIN_DRAGS
 from .events import parse_events
+from . import dependence as _dependence
 from .methods import REGISTRY
 
 #: The study methods, each a module of :mod:`.methods` (see its registry).
@@ -36,6 +37,7 @@ TABLE1_ROWS = {1: (612.0, 0.0, 260.3), 2: (533.0, 18.0, 280.2), 3: (453.0, 36.0,
 
 METHOD_DEFAULTS = {name: m.defaults for name, m in REGISTRY.items()}
 SECTIONS = {"study", "model", "gain", "scenario", "fixed", "inputs", "run", "variants", "events",
+            "dependence",
             *METHOD_DEFAULTS, *(sec for m in REGISTRY.values() for sec in m.sections)}
 
 
@@ -65,6 +67,8 @@ class Study:
     source: str = field(default="", repr=False)
     path: str = ""
     events: dict = field(default_factory=dict)  # name -> events.Event, in file order
+    dependence: object = None  # a GaussianCopula over the inputs, from [dependence]
+    groups: dict = field(default_factory=dict)  # input -> its group (inputs.NAME.group)
 
     @property
     def names(self):
@@ -94,7 +98,8 @@ class Study:
             # events add columns to the runs; left out when there are none, so that
             # the runs of a file without events keep their fingerprint
             **({"events": {k: e.spec() for k, e in self.events.items()}} if self.events
-               else {})}, default=str))
+               else {}),
+            **_dependence.run_spec(self)}, default=str))
 
     def fingerprint(self):
         """SHA-256 of :meth:`run_spec`: what the chunks of a resumed run must match."""
@@ -206,6 +211,7 @@ def _build(raw, text, path):
     study = Study(name, method, seed, str(st.get("description", "")), tuple(outputs), mdl, gain,
                   tuple(scenarios), fixed, inputs, settings, chunk_rows, variants, test_model,
                   text, path, events)
+    study = replace(study, **_dependence.parse(raw, study))
     parse = REGISTRY[method].parse
     return replace(study, settings=parse(raw, study)) if parse is not None else study
 
@@ -298,7 +304,7 @@ def _inputs(t, fixed, method, allowed=ALL_INPUTS, *, posterior=False):
             raise ValueError(f"inputs.{k}: unknown input; allowed: {', '.join(allowed)}")
         if k in fixed:
             raise ValueError(f"inputs.{k}: also given in [fixed]; an input is fixed or uncertain")
-        d = make_distribution(f"inputs.{k}", spec)
+        d = make_distribution(f"inputs.{k}", _dependence.without_group(spec))
         if method == "morris" and not d.bounded:  # first: it is the rule that decides
             raise ValueError(f"inputs.{k}: morris needs a bounded distribution (uniform, "
                              f"triangular, truncnorm); got {d.name}")
@@ -393,6 +399,8 @@ def _settings(raw, method):
                 raise ValueError(f"{method}.{k}: must be <= {hi}; got {out[k]}")
         elif want is float:
             out[k] = _float_in(v, f"{method}.{k}", *m.ranges.get(k, (0, 1)))
+        elif want is list:
+            out[k] = _dependence.choice_list(v, f"{method}.{k}", m.choices[k])
         elif defaults[k] is None:   # not a scalar (design.values): checked by the method's parse
             out[k] = v
         elif k not in m.choices:    # a free name (reliability.event): checked by its parse

@@ -23,6 +23,11 @@ class Evaluator:
     ``events`` (:class:`~.events.Event`) add their 0/1 columns after the outputs.
     ``columns``, if given, are the only columns of a chunk (``scenario`` and any
     output or event): for methods that read back a few columns of many runs.
+    ``copula`` (a :class:`~spart_uq.probability.dependence.GaussianCopula`)
+    correlates the on-demand rows, row by row, so chunking changes nothing; a
+    stored design is correlated when it is made.  ``source``, an object with
+    ``rows(start, stop)`` (e.g. a :class:`~spart_uq.probability.shapley.ShapleyDesign`),
+    generates the design's rows on demand instead.
     """
 
     names: tuple
@@ -41,6 +46,8 @@ class Evaluator:
     #: (names, (n_draws, k) draws) of a calibration's posterior (``[posterior]``), or None;
     #: design row r takes posterior row r of a seeded resampling of the draws
     posterior: tuple | None = None
+    copula: object = None
+    source: object = None
 
     @property
     def n_runs(self):
@@ -53,7 +60,10 @@ class Evaluator:
     def unit_rows(self, start, stop):
         if self.design is not None:
             return self.design[start:stop]
-        return random_rows(len(self.names), start, stop, seed=self.seed)
+        if self.source is not None:
+            return self.source.rows(start, stop)
+        u = random_rows(len(self.names), start, stop, seed=self.seed)
+        return u if self.copula is None else self.copula.correlate(u)
 
     def __call__(self, i):
         """Chunk i: a DataFrame with run, scenario, u_<input> (designs), <input>, outputs."""

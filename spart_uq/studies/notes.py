@@ -6,6 +6,7 @@ reader of one report needs beside its tables.
 from __future__ import annotations
 
 from ..probability.analysis import BOOTSTRAP_MAX, sobol_rows_per_base
+from .dependence import factors
 
 SUMMARY_NOTE = (
     f"`low` and `high` bound a {{:.0%}} interval: bootstrap percentiles (200 resamples, a fixed "
@@ -92,7 +93,7 @@ def summary_note(study):
     s = study.settings
     if study.method == "sobol":
         note = SOBOL_SUMMARY_NOTE.format(
-            per=sobol_rows_per_base(len(study.names), s["second_order"]),
+            per=sobol_rows_per_base(len(factors(study)), s["second_order"]),
             N=s["N"] * s["replicates"],
             conf=s["conf_level"])
     elif study.method == "morris":

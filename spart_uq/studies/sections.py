@@ -105,8 +105,10 @@ def morris_report(result):
 
 def montecarlo_report(result):
     """Sections of a Monte Carlo study (no indices; the events' regional sensitivity)."""
+    from .given_data import indices_section, rank_sections
     from .methods._rsa import rsa_sections
-    return _sampling_report(result, None) + rsa_sections(result)
+    return (_sampling_report(result, indices_section) + rank_sections(result)
+            + rsa_sections(result))
 
 
 def sobol_findings(result):
@@ -327,7 +329,9 @@ def _top_two(result):
     if ind is not None and "G" in s.outputs:
         key = "ST" if s.method == "sobol" else "mu_star"
         sel = ind[(ind.output == "G") & (ind["index"] == key)].sort_values("value")
-        return list(sel.parameter.iloc[::-1][:2]) if len(sel) >= 2 else None
+        sel = sel[sel.parameter.isin(s.names)]   # a group's index names no sample column
+        if len(sel) >= 2 or s.method != "montecarlo":   # montecarlo: given-data indices
+            return list(sel.parameter.iloc[::-1][:2]) if len(sel) >= 2 else None
     names = s.names
     if result.sample is None or len(names) < 2 or "G" not in result.sample:
         return None

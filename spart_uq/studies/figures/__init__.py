@@ -22,10 +22,11 @@ value, or ``TypeError`` for a table that is not a DataFrame.
 from ._common import TABLE1_QUANTITIES, UNITS, save_figure
 from .paper import plot_band, plot_fig1, plot_table1
 from .sensitivity import plot_convergence, plot_morris, plot_s2_heatmap, plot_sobol_indices
+from .shapley import plot_shapley
 from .spread import plot_depth_distributions, plot_gain_ecdf, plot_gain_vs_inputs
 
 __all__ = [
     "UNITS", "TABLE1_QUANTITIES", "plot_depth_distributions", "plot_gain_ecdf", "plot_sobol_indices",
     "plot_s2_heatmap", "plot_morris", "plot_convergence", "plot_gain_vs_inputs",
-    "plot_band", "plot_fig1", "plot_table1", "save_figure",
+    "plot_band", "plot_fig1", "plot_table1", "save_figure", "plot_shapley",
 ]

@@ -79,11 +79,12 @@ class Section:
     tables: list = field(default_factory=list)
 
 
-from . import (calibration, design, montecarlo, morris, reliability, sobol,  # noqa: E402
-               table1)  # (they import Method)
+from . import (calibration, design, montecarlo, morris, reliability, shapley,  # noqa: E402
+               sobol, table1)  # (they import Method)
 
 REGISTRY = {m.name: m for m in (table1.METHOD, sobol.METHOD, morris.METHOD, montecarlo.METHOD,
-                                reliability.METHOD, design.METHOD, calibration.METHOD)}
+                                reliability.METHOD, design.METHOD, calibration.METHOD,
+                                shapley.METHOD)}
 
 
 def get(name):

@@ -15,12 +15,15 @@ from ..evaluate import Evaluator
 FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
 
 
-def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows):
-    """The chunk task of one variant of ``study`` over ``scenarios``."""
+def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows, source=None,
+              columns=()):
+    """The chunk task of one variant of ``study`` over ``scenarios`` (``columns``: the
+    only columns its chunks hold, :class:`~..evaluate.Evaluator`)."""
     return Evaluator(tuple(study.names), tuple(study.inputs.values()), scenarios, mdl,
                      gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
                      study.test_model, tuple(study.events.values()),
-                     posterior=posterior_draws(study))
+                     posterior=posterior_draws(study), columns=tuple(columns),
+                     copula=getattr(study, "dependence", None), source=source)
 
 
 def posterior_draws(study):
@@ -32,21 +35,26 @@ def posterior_draws(study):
     return tuple(post["inputs"]), read_posterior(post["file"], post["inputs"])
 
 
-def run_chunked(study, result, opts, design, analyse):
+def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     """Every variant of ``study`` on the unit ``design`` (None: plain Monte Carlo
-    drawn on demand), each analysed by ``analyse(study, folder, ev)`` into tables.
+    drawn on demand, or the rows of ``source``, generated on demand), each
+    analysed by ``analyse(study, folder, ev)`` into tables.
 
     The base variant writes into the output folder, the others into
     ``variants/<name>/``.
     """
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
-        run_variant(study, name, mdl, gain, folder, result, opts, design, analyse)
+        run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source,
+                    columns)
 
 
-def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse):
-    n_design = design.shape[0] if design is not None else study.settings["N"]
-    ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows)
+def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source=None,
+                columns=()):
+    n_design = (design.shape[0] if design is not None else
+                source.n_rows if source is not None else study.settings["N"])
+    ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
+                   source, columns)
     fingerprint = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl,
                    "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
                    "chunk_rows": ev.chunk_rows}

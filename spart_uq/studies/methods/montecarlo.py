@@ -5,10 +5,15 @@ from . import Method
 
 
 def design(study):
-    """The LHS unit design, or None: random rows are drawn on demand by the workers."""
+    """The LHS unit design, or None: random rows are drawn on demand by the workers.
+
+    With ``[dependence]`` the LHS points are correlated here (random rows by
+    the workers, :class:`~spart_uq.studies.evaluate.Evaluator`).
+    """
     if study.settings["sampling"] == "lhs":
         from ...probability.sampling import lhs_design
-        return lhs_design(len(study.names), study.settings["N"], seed=study.seed)
+        u = lhs_design(len(study.names), study.settings["N"], seed=study.seed)
+        return u if study.dependence is None else study.dependence.correlate(u)
     return None
 
 
@@ -24,7 +29,11 @@ def analyse(study, folder, ev):
     # several scenarios reuse one design (run j takes row j % n_design): a row's
     # runs across the scenarios are one independent unit
     clusters = np.arange(ev.n_runs) % ev.n_design if len(study.scenarios) > 1 else None
-    tables = _common.analyse_variant(study, folder, ev, clusters=clusters)
+    from ..given_data import input_names
+    extra = study.settings["analysis"] or study.dependence is not None
+    tables = _common.analyse_variant(study, folder, ev, clusters=clusters,
+                                     indices=_dependent_tables if extra else None,
+                                     columns=input_names(study) if extra else ())
     from ._rsa import rsa_table
     rsa = rsa_table(study, folder, ev.n_chunks)   # the events' regional sensitivity
     if rsa is not None:
@@ -44,16 +53,28 @@ def findings(result):
     return montecarlo_findings(result)
 
 
+def _dependent_tables(study, data):
+    """The given-data indices (``analysis``) and the realised rank correlations."""
+    from .. import given_data
+    return given_data.tables(study, data)
+
+
 def parse(raw, study):
-    """``[posterior]``: see :func:`._posterior.parse`."""
+    """``[posterior]`` (:func:`._posterior.parse`); given-data indices take one scenario."""
     from . import _posterior
-    return _posterior.parse(raw, study)
+    s = _posterior.parse(raw, study)
+    if s["analysis"] and len(study.scenarios) > 1:
+        raise ValueError("montecarlo.analysis: given-data indices take one scenario (the "
+                         "scenarios share the inputs' draws); use [scenario] row")
+    return s
 
 
 METHOD = Method(
     name="montecarlo",
-    defaults={"N": 10000, "sampling": "random", "conf_level": 0.95},
+    defaults={"N": 10000, "sampling": "random", "conf_level": 0.95, "analysis": [],
+              "given_data_rows": 4096, "num_resamples": 20},
     design_keys=("N", "sampling", "posterior"),
     sections=("posterior",),
-    choices={"sampling": ("random", "lhs")},
+    choices={"sampling": ("random", "lhs"), "analysis": ("delta", "pawn", "rbd_fast")},
+    ranges={"num_resamples": (2, None), "given_data_rows": (50, None)},
     run=run, report=report, findings=findings, parse=parse)

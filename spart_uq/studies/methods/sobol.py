@@ -7,10 +7,16 @@ from . import Method
 
 
 def design(study):
+    """Saltelli's design, of the groups where inputs have a ``group``; with
+    [dependence] (only within groups) its rows are correlated by the copula,
+    which acts on each group's columns alone, so a row that takes a group from
+    B keeps the joint law of every group."""
     from ...probability.sampling import sobol_design
+    from ..dependence import salib_groups
     s = study.settings
-    return sobol_design(study.names, s["N"], second_order=s["second_order"], seed=study.seed,
-                        replicates=s["replicates"])
+    u = sobol_design(study.names, s["N"], second_order=s["second_order"], seed=study.seed,
+                     replicates=s["replicates"], groups=salib_groups(study))
+    return u if study.dependence is None else study.dependence.correlate(u)
 
 
 def run(study, result, opts):
@@ -23,7 +29,8 @@ def analyse(study, folder, ev):
     from . import _common
     # a Saltelli design's base points are the independent units: each with its
     # 2d + 2 runs that share coordinates
-    group = sobol_rows_per_base(len(study.names), study.settings["second_order"])
+    from ..dependence import factors
+    group = sobol_rows_per_base(len(factors(study)), study.settings["second_order"])
     return _common.analyse_variant(study, folder, ev, indices=indices, group=group)
 
 
@@ -36,7 +43,8 @@ def indices(study, data):
     import pandas as pd
 
     from ...probability import analysis
-    s, idx, conv = study.settings, [], []
+    from ..dependence import factors
+    s, idx, conv, names = study.settings, [], [], factors(study)   # groups' names, if any
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Y is constant", category=RuntimeWarning)
         for o in study.outputs:
@@ -44,10 +52,9 @@ def indices(study, data):
             kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
                       seed=study.seed, replicates=s["replicates"],
                       conf_method=s["conf_method"])
-            idx.append(analysis.sobol_indices(study.names, Y, num_resamples=s["num_resamples"],
-                                              **kw))
+            idx.append(analysis.sobol_indices(names, Y, num_resamples=s["num_resamples"], **kw))
             if s["convergence"]:
-                conv.append(analysis.sobol_convergence(study.names, Y, n_base=s["N"], **kw))
+                conv.append(analysis.sobol_convergence(names, Y, n_base=s["N"], **kw))
     out = {"indices": pd.concat(idx, ignore_index=True)}
     if conv:
         out["convergence"] = pd.concat(conv, ignore_index=True)
