@@ -101,6 +101,39 @@ def test_given_data_indices_in_indices_csv(tmp_path):
 GOLDEN_DELTA = [0.4404805162484526, 0.5617102481934425, 0.0686366363487999]
 
 
+def test_given_data_indices_on_posterior_draws(tmp_path):
+    # A calibration's joint draws (here F0 and B, correlated 0.8) as inputs of a
+    # montecarlo study: the given-data indices cover them beside [inputs].
+    rng = np.random.default_rng(0)
+    z = rng.multivariate_normal([0, 0], [[1, 0.8], [0.8, 1]], size=2000)
+    pd.DataFrame({"F0": 27514.68 + 2000 * z[:, 0], "B": 11.087 + z[:, 1]}).to_parquet(
+        tmp_path / "posterior.parquet")
+    text = textwrap.dedent("""
+        [study]
+        name = "post"
+        method = "montecarlo"
+        seed = 4
+        outputs = ["L_tot"]
+        [scenario]
+        row = 2
+        [montecarlo]
+        N = 2000
+        analysis = ["delta", "pawn", "rbd_fast"]
+        given_data_rows = 500
+        num_resamples = 5
+        [posterior]
+        file = "posterior.parquet"
+        [inputs.b]
+        dist = "uniform"
+        low = 0.1
+        high = 0.3
+        """)
+    res = run_study(write(tmp_path, text), out=tmp_path / "o", jobs=1, progress=False)
+    v = res.tables["indices"].set_index(["index", "parameter"])["value"]
+    assert set(res.tables["indices"].parameter) == {"b", "F0", "B"}
+    assert v["delta", "F0"] > 5 * v["delta", "b"] and v["delta", "B"] > 5 * v["delta", "b"]
+
+
 def test_shapley_study_on_ishigami_matches_closed_form(tmp_path):
     text = textwrap.dedent("""
         [study]

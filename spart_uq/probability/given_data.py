@@ -16,8 +16,9 @@ Under dependence these indices measure how much knowing one input (with what
 it says about the inputs correlated with it) changes the output; they are not
 shares of a variance that sum to one.
 
-SALib's delta and pawn seed the global NumPy state (``np.random.seed``) and
-delta changes the global warning filters; both are restored after the call.
+SALib's delta and pawn seed the global NumPy state (``np.random.seed``), and
+delta changes the global warning filters and prints notices; the state and the
+filters are restored after the call and the notices dropped.
 
 References
 ----------
@@ -37,6 +38,7 @@ References
 from __future__ import annotations
 
 import contextlib
+import io
 import warnings
 
 import numpy as np
@@ -50,8 +52,8 @@ COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 def _salib_side_effects():
     """Restore the global NumPy random state and warning filters after a SALib call."""
     state = np.random.get_state()
-    try:
-        with warnings.catch_warnings():
+    try:   # delta also prints notices from inside the computation
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
             warnings.simplefilter("ignore")
             yield
     finally:
