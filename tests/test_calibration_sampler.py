@@ -160,3 +160,20 @@ def test_real_model_recovers_the_soil_and_returns_the_prior_of_mu0():
 
 
 GOLDEN_REAL = [26489.33197597791, 11.372301241336709, 0.20090492187662984]
+
+
+@pytest.mark.slow
+def test_walking_the_normal_scores_gives_the_same_posterior():
+    """mcmc.PriorTransform: the chain in z = Phi^-1(F(x)), mapped back, is the posterior."""
+    rng = np.random.default_rng(12)
+    lp = Linear(0.3 + 1.7 * X + rng.normal(0, NOISE, X.size))
+    pt = mcmc.PriorTransform(lp, PRIOR)
+    np.testing.assert_allclose(pt.to_x(np.zeros(2)), [0.0, 1.0], atol=1e-12)  # the medians
+    start = mcmc.start_walkers(pt, pt.standard_priors(), 8, seed=1)
+    ch = mcmc.run_chain(pt, ("t0", "t1"), start, seed=1, max_steps=1000, target_ess=10**9,
+                        progress=False, to_x=pt.to_x)
+    kept = ch.positions[ch.burn:].reshape(-1, 2)
+    mean, cov = lp.exact()
+    assert np.all(np.abs(kept.mean(axis=0) - mean) < 4 * np.sqrt(np.diag(cov) * 30 / len(kept)))
+    np.testing.assert_allclose(kept.std(axis=0), np.sqrt(np.diag(cov)), rtol=0.1)
+    np.testing.assert_allclose(pt.to_x(ch.coords), ch.positions, rtol=0, atol=0)

@@ -84,6 +84,13 @@ def test_run_writes_every_output_and_says_it_did_not_converge(calibrated, capsys
         assert (out / f).is_file(), f
     post = pd.read_parquet(out / "posterior.parquet")
     assert list(post.columns) == ["walker", "step", "F0", "B", "log_posterior"]
+    # the sampler walks normal scores; the file's log-posterior is of the parameters
+    from spart_uq.probability.calibration import LogPosterior
+    from spart_uq.studies.methods.calibration import load_problem
+    s = load_study(study)
+    problem, _ = load_problem(s, s.model, s.gain)
+    np.testing.assert_allclose(LogPosterior(problem)(post[["F0", "B"]].to_numpy()[:50]),
+                               post["log_posterior"].to_numpy()[:50], rtol=1e-10)
     summ = pd.read_csv(out / "posterior_summary.csv")
     assert list(summ.columns[:11]) == ["parameter", "prior", "mean", "sd", "q05", "q50", "q95",
                                        "r_hat", "ess_bulk", "ess_tail", "tau"]
@@ -101,7 +108,7 @@ def test_run_writes_every_output_and_says_it_did_not_converge(calibrated, capsys
     assert summ.loc[0, "mean"] == pytest.approx(GOLDEN_F0_MEAN, rel=1e-9)
 
 
-GOLDEN_F0_MEAN = 26658.35383322543
+GOLDEN_F0_MEAN = 26577.547840158186
 
 
 @pytest.mark.slow

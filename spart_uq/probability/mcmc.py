@@ -50,6 +50,7 @@ class Chain:
     converged: bool
     diagnostics: pd.DataFrame
     resumed_at: int = 0    # steps read back from the checkpoint
+    coords: np.ndarray | None = None  # the sampler's own coordinates, where not positions
 
     @property
     def steps(self):
@@ -204,7 +205,7 @@ def diagnose(names, positions, burn, target_ess):
 # -- the run -------------------------------------------------------------------------------
 
 def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=None,
-              fingerprint=None, progress=True, desc="calibration"):
+              fingerprint=None, progress=True, desc="calibration", to_x=None):
     """Run emcee from ``initial`` until the convergence rule holds or ``max_steps``.
 
     Parameters
@@ -219,11 +220,15 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
     fingerprint : dict, optional -- what the chain depends on; a folder holding
         another's chain raises :class:`CheckpointMismatch`.
     progress : bool -- a tqdm bar on stderr: steps, acceptance fraction, tau.
+    to_x : callable, optional -- maps the sampler's coordinates (e.g. the normal
+        scores of :class:`PriorTransform`) to the parameters: the diagnostics and
+        the returned positions are in those; the checkpoint keeps the sampler's.
 
     Returns
     -------
     Chain
     """
+    to_x = to_x or (lambda z: z)
     import emcee
     store = Checkpoint(folder, fingerprint) if folder is not None else None
     pos, lp, acc, rstate = store.load() if store else (None, None, None, None)
@@ -241,7 +246,8 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
     bar = _bar(progress, max_steps, resumed, desc)
     parts_pos, parts_lp = [pos], [lp]
     n = resumed
-    converged, burn, table = _check(names, pos, target_ess) if n else (False, 0, None)
+    converged, burn, table = (_check(names, to_x(pos), target_ess) if n
+                              else (False, 0, None))
     try:
         while n < max_steps and not converged:
             k = min(SEGMENT - n % SEGMENT, max_steps - n)
@@ -257,11 +263,13 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
             n += k
             pos, lp = np.concatenate(parts_pos), np.concatenate(parts_lp)
             parts_pos, parts_lp = [pos], [lp]
-            converged, burn, table = _check(names, pos, target_ess)
+            converged, burn, table = _check(names, to_x(pos), target_ess)
             bar.set_postfix(acc=f"{acc.mean() / n:.2f}", tau=f"{table['tau'].max():.0f}")
     finally:
         bar.close()
-    return Chain(tuple(names), pos, lp, acc, burn, converged, table, resumed)
+    x = to_x(pos)
+    return Chain(tuple(names), x, lp, acc, burn, converged, table, resumed,
+                 None if x is pos else pos)
 
 
 def _mcse_sd(kept):
@@ -356,3 +364,45 @@ def _atomic(path, data):
     tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
     tmp.write_bytes(data)
     os.replace(tmp, path)
+
+
+# -- sampling in the priors' normal scores -----------------------------------------------
+
+class PriorTransform:
+    """The posterior in the priors' normal scores z_j = Phi^-1(F_j(x_j)), as a
+    vectorised log density for emcee: log L(x(z)) + sum log phi(z_j).
+
+    The change of variables is exact (the prior times the Jacobian of x(z) is the
+    standard normal density), and it removes the priors' hard walls: a parameter
+    the data do not inform is a plain N(0, 1) in z, and a uniform prior's edge is
+    no longer a boundary the walkers keep proposing past.  The chain is stored in
+    x (:meth:`to_x`).  ``logpost`` needs ``log_prior`` (:class:`~.calibration.LogPosterior`).
+    """
+
+    def __init__(self, logpost, priors):
+        self.logpost, self.priors = logpost, tuple(priors)
+
+    def to_x(self, z):
+        """(..., d) normal scores -> (..., d) parameter values."""
+        from scipy.special import ndtr
+        z = np.asarray(z, dtype=float)
+        u = ndtr(z)
+        return np.stack([p.ppf(u[..., j].ravel()).reshape(u.shape[:-1])
+                         for j, p in enumerate(self.priors)], axis=-1)
+
+    def __call__(self, z):
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        x = self.to_x(z)
+        with np.errstate(invalid="ignore"):
+            ll = self.logpost(x) - self.logpost.log_prior(x)
+        ll = np.where(np.isnan(ll), -np.inf, ll)
+        return ll - 0.5 * (z * z).sum(axis=1)
+
+    def log_prior(self, z):
+        z = np.atleast_2d(z)
+        return -0.5 * (z * z).sum(axis=1)
+
+    def standard_priors(self):
+        """N(0, 1) for each score, for :func:`start_walkers`."""
+        from .distributions import Distribution
+        return tuple(Distribution("normal", (0.0, 1.0)) for _ in self.priors)

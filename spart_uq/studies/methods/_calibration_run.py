@@ -43,23 +43,26 @@ def run_variant(study, name, mdl, gain, folder, result, opts, check):
     s = study.settings
     problem, frame = load_problem(study, mdl, gain)
     logpost = cal.LogPosterior(problem)
+    # emcee walks the priors' normal scores (mcmc.PriorTransform): no hard walls
+    zpost = mcmc.PriorTransform(logpost, problem.priors)
     fp = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl, "gain": gain,
-          "seed": study.seed, "walkers": s["walkers"]}
+          "seed": study.seed, "walkers": s["walkers"], "coordinates": "normal scores"}
     t = time.perf_counter()
     try:
         chain = mcmc.run_chain(
-            logpost, problem.names,
-            lambda: mcmc.start_walkers(logpost, problem.priors, s["walkers"], seed=study.seed),
+            zpost, problem.names,
+            lambda: mcmc.start_walkers(zpost, zpost.standard_priors(), s["walkers"],
+                                       seed=study.seed),
             seed=study.seed, max_steps=s["max_steps"], target_ess=s["target_ess"],
             folder=folder / "chain", fingerprint=fp, progress=opts.get("progress", True),
-            desc=f"{study.name}:{name}")
+            desc=f"{study.name}:{name}", to_x=zpost.to_x)
     except mcmc.CheckpointMismatch as e:
         raise StaleRunError(str(e)) from None
     except OSError as e:
         raise ExecutionError(f"cannot write the chain in {folder / 'chain'}: "
                              f"{e.strerror or e}") from None
     result.timings[f"{name}: sampler [s]"] = time.perf_counter() - t
-    post = posterior_table(chain, s["thin"])
+    post = posterior_table(chain, s["thin"], logpost)
     _write_parquet(post, folder / "posterior.parquet")
     tables = {"posterior_summary": summary_table(problem, chain, post),
               "diagnostics": chain.diagnostics,
@@ -77,8 +80,9 @@ def run_variant(study, name, mdl, gain, folder, result, opts, check):
     return out
 
 
-def posterior_table(chain, thin):
-    """The kept draws, positions[burn::thin]: walker, step, each parameter, log_posterior."""
+def posterior_table(chain, thin, logpost=None):
+    """The kept draws, positions[burn::thin]: walker, step, each parameter, log_posterior
+    (of the parameters, not of the sampler's normal scores: ``logpost`` gives the prior)."""
     kept = chain.positions[chain.burn::thin]
     steps = np.arange(chain.burn, chain.steps, thin)
     n, w, d = kept.shape
@@ -86,7 +90,11 @@ def posterior_table(chain, thin):
                        "step": np.repeat(steps.astype(np.int64), w)})
     for j, k in enumerate(chain.names):
         df[k] = kept[:, :, j].ravel()
-    df["log_posterior"] = chain.log_prob[chain.burn::thin].ravel()
+    lp = chain.log_prob[chain.burn::thin].ravel()
+    if chain.coords is not None:  # log L + log phi(z) -> log L + log prior(x)
+        z = chain.coords[chain.burn::thin].reshape(-1, d)
+        lp = lp + 0.5 * (z * z).sum(axis=1) + logpost.log_prior(kept.reshape(-1, d))
+    df["log_posterior"] = lp
     return df
 
 
