@@ -10,6 +10,7 @@ other test.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -86,6 +87,32 @@ def test_range_message_names_the_input_the_interval_and_the_row():
     with pytest.raises(ValueError) as info:
         model._check_range("theta_deg", math.nan)
     assert str(info.value) == "input 'theta_deg' must be finite and in [-90, 90]; got nan"
+
+
+def test_range_check_reads_values_as_floats():
+    """None is NaN, a closed end inside a bad array is not the bad row."""
+    with pytest.raises(ValueError, match=r"input 'M0' must be finite and in \(0, inf\); row 1 is nan"):
+        model._check_range("M0", [500.0, None])
+    with pytest.raises(ValueError, match=r"row 1 is 91.0"):
+        model._check_range("theta_deg", np.array([90.0, 91.0]))
+    with pytest.raises(ValueError, match=r"row 1 is 0.0"):
+        model._check_range("beta_deg", np.array([90.0 - 1e-9, 0.0, 90.0]))
+
+
+def test_optional_head_and_soil_terms_default_to_nothing():
+    """alpha, b1, omega1 left out are 0: each default alone, the others given."""
+    args = (10.0, 4.0, 2.0, 2.0, 3.0, 0.5, 0.25, 6.0)
+    assert model.spin_drag(*args) == model.spin_drag(*args, alpha=0.0, b1=0.0, omega1=0.0)
+    assert model.spin_drag(*args, b1=2.0) == model.spin_drag(*args, b1=2.0, omega1=0.0)
+    assert model.spin_drag(*args, omega1=3.0) == model.spin_drag(*args, b1=0.0, omega1=3.0)
+    f = (10.0, 4.0, 0.5, 0.25, 6.0)
+    assert model.spin_factor(*f, b1=2.0) == model.spin_factor(*f, b1=2.0, omega1=0.0)
+    assert model.spin_factor(*f, omega1=3.0) == model.spin_factor(*f, b1=0.0, omega1=3.0)
+
+
+def test_thrust_loss_ratio_is_a_float_for_any_number_type():
+    r = model.thrust_loss_ratio(k_gas=Fraction(5, 4), nu=Fraction(1, 2), alpha_crit=Fraction(1, 10))
+    assert r.dtype == np.float64 and r == pytest.approx(1.1025, rel=1e-15)
 
 
 def test_each_equation_at_one_point():
