@@ -102,3 +102,99 @@ def test_summary_of_no_value_and_of_one():
     assert none.statistic.tolist() == ["n_runs", "n_ok"] and none.value.tolist() == [2, 0]
     one = analysis.summarize(np.array([3.0]), output="L_tot").set_index("statistic")
     assert one.loc["mean", "value"] == 3.0 and math.isnan(one.loc["sd", "value"])
+
+
+# -- the analysers against their definitions, on small synthetic samples ------------
+
+Z95 = stats.norm.ppf(0.975)
+
+
+def cluster_se(x, labels):
+    """Between-cluster (ratio estimator) standard error of mean(x), written out."""
+    sums = np.array([x[labels == g].sum() for g in np.unique(labels)])
+    counts = np.array([(labels == g).sum() for g in np.unique(labels)])
+    m, G = sums.sum() / counts.sum(), sums.size
+    return math.sqrt(G / (G - 1) * ((sums - m * counts) ** 2).sum()) / counts.sum()
+
+
+def wilson(p, n):
+    denom, centre = 1 + Z95**2 / n, p + Z95**2 / (2 * n)
+    half = Z95 * math.sqrt(p * (1 - p) / n + Z95**2 / (4 * n**2))
+    return (centre - half) / denom, (centre + half) / denom
+
+
+def row(summary, name):
+    return summary.set_index("statistic").loc[name, ["value", "low", "high"]].to_numpy(float)
+
+
+@pytest.mark.parametrize("how", ["group", "clusters"])
+def test_clustered_summary_is_its_definition(how):
+    u = sampling.random_rows(1, 0, 600, seed=4)[:, 0]
+    g = 0.2 * u - 0.05 + 0.01 * np.repeat(np.arange(60) % 7, 10)   # groups of 10 alike
+    labels = np.repeat(np.arange(60), 10)
+    kw = dict(group=10) if how == "group" else dict(clusters=labels)
+    s = analysis.summarize(g, output="G", **kw)
+    se = cluster_se(g, labels)
+    np.testing.assert_allclose(row(s, "mean")[1:], [g.mean() - Z95 * se, g.mean() + Z95 * se],
+                               rtol=1e-12)
+    for name, q in (("q05", 0.05), ("q50", 0.5), ("q95", 0.95)):
+        x = np.quantile(g, q)
+        se_f = cluster_se((g <= x).astype(float), labels)
+        np.testing.assert_allclose(row(s, name), [x, *np.quantile(
+            g, [max(q - Z95 * se_f, 0.0), min(q + Z95 * se_f, 1.0)])], rtol=1e-12)
+    hit = g < 0
+    p = hit.mean()
+    n_eff = np.clip(p * (1 - p) / cluster_se(hit.astype(float), labels) ** 2, 60, 600)
+    np.testing.assert_allclose(row(s, "P(G<0)"), [p, *wilson(p, n_eff)], rtol=1e-12)
+    band = (g >= 0.08) & (g <= 0.10)
+    assert row(s, "P(8%<=G<=10%)")[0] == band.mean()
+
+
+def test_no_intervals_for_a_grid():
+    s = analysis.summarize(np.linspace(-1.0, 1.0, 41), output="G", intervals=False)
+    assert s.set_index("statistic").loc[["mean", "q50", "P(G<0)"], ["low", "high"]].isna().all().all()
+    assert row(s, "P(G<0)")[0] == 20 / 41
+
+
+def test_bootstrap_summary_is_its_definition():
+    v = sampling.random_rows(1, 0, 300, seed=8)[:, 0]
+    s = analysis.summarize(v, output="L_tot", conf_level=0.9, num_resamples=30, seed=5)
+    rng = np.random.default_rng(np.random.SeedSequence(5, spawn_key=(4, 3, 300)))
+    res = v[rng.integers(0, 300, size=(30, 300))]
+    np.testing.assert_allclose(row(s, "mean")[1:], np.quantile(res.mean(axis=1), [0.05, 0.95]),
+                               rtol=1e-12)
+    q05 = np.quantile(res, 0.05, axis=1)
+    np.testing.assert_allclose(row(s, "q05")[1:], np.quantile(q05, [0.05, 0.95]), rtol=1e-12)
+    assert row(s, "sd")[0] == np.std(v, ddof=1) and math.isnan(row(s, "sd")[1])
+
+
+def test_replicated_sobol_indices_are_the_mean_and_t_interval_of_the_designs():
+    names, R = ("a", "b"), 3
+    X = sampling.sobol_design(names, 16, second_order=True, seed=2, replicates=R)
+    Y = X[:, 0] + 2.0 * X[:, 1] ** 2 + X[:, 0] * X[:, 1]
+    kw = dict(output="Y", second_order=True, conf_level=0.9, seed=2)
+    rep = analysis.sobol_indices(names, Y, num_resamples=10, replicates=R, **kw)
+    each = np.stack([analysis.sobol_indices(names, Yr, num_resamples=1, **kw)["value"].to_numpy()
+                     for Yr in np.split(Y, R)])
+    np.testing.assert_allclose(rep["value"], each.mean(axis=0), rtol=1e-14)
+    np.testing.assert_allclose(rep["conf"], stats.t.ppf(0.95, R - 1) * each.std(axis=0, ddof=1)
+                               / math.sqrt(R), rtol=1e-12)
+    with pytest.raises(ValueError, match="replicates: 95 runs do not split into 3"):
+        analysis.sobol_indices(names, Y[:95], num_resamples=10, replicates=R, **kw)
+
+
+def test_convergence_rows_are_the_indices_of_prefixes():
+    names = ("a", "b")
+    X = sampling.sobol_design(names, 64, second_order=False, seed=3)
+    Y = X[:, 0] + X[:, 1] ** 3
+    kw = dict(output="Y", second_order=False, conf_level=0.95, seed=3)
+    conv = analysis.sobol_convergence(names, Y, n_base=64, steps=3, **kw)
+    assert sorted(set(conv.N)) == [16, 32, 64]
+    assert list(conv.columns) == ["output", "parameter", "index", "N", "value", "conf"]
+    for n in (16, 32, 64):
+        full = analysis.sobol_indices(names, Y[:n * 4], num_resamples=200, **kw)
+        full = full[full["index"].isin(["S1", "ST"])]
+        np.testing.assert_array_equal(conv[conv.N == n]["value"].to_numpy(),
+                                      full["value"].to_numpy())
+    assert sorted(set(analysis.sobol_convergence(names, Y, n_base=64, steps=4, **kw).N)) == \
+        [16, 32, 64]   # N/8 = 8 base points is too few, and left out
