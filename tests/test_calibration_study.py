@@ -206,3 +206,19 @@ def test_shipped_calibration_studies_are_valid():
     for name in ("calibrate_synthetic", "calibrate_table1"):
         s = load_study(REPO / "studies" / f"{name}.toml")
         assert s.method == "calibration" and s.settings["check"]
+
+
+@pytest.mark.slow
+def test_a_killed_runs_chain_of_another_study_is_refused_and_fresh_clears_it(calibrated,
+                                                                             tmp_path, capsys):
+    import shutil
+    _, out, _ = calibrated
+    other = _write(tmp_path / "s")
+    other.write_text(other.read_text().replace("seed = 5", "seed = 6"))
+    target = tmp_path / "out"
+    target.mkdir()
+    shutil.copytree(out / "chain", target / "chain")   # as a killed run leaves it
+    assert main(["run", str(other), "--out", str(target), "--quiet"]) == 2
+    assert "holds the chain of another calibration" in capsys.readouterr().err
+    assert main(["run", str(other), "--out", str(target), "--quiet", "--fresh"]) == 0
+    assert (target / "posterior.parquet").is_file()

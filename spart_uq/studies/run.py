@@ -189,7 +189,8 @@ def _claim_folder(study, out_dir, fresh):
     deterministic table and the tables, figures and report around the chunks.
     """
     kept = out_dir / "study.toml"
-    ours = kept.is_file() or (out_dir / "chunks" / MANIFEST_NAME).is_file()
+    ours = (kept.is_file() or (out_dir / "chunks" / MANIFEST_NAME).is_file()
+            or (out_dir / "chain" / "manifest.json").is_file())  # a calibration's checkpoint
     if fresh:
         if ours:
             with folder_lock(out_dir):
