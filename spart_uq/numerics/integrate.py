@@ -83,6 +83,26 @@ def gauss_collocation(s):
     return c, A, b
 
 
+def radau_collocation(s):
+    """Radau IIA collocation on [0, 1] with ``s`` nodes, the last at 1: (c, A, b).
+
+    c : (s,) nodes, the roots of P_s(2c - 1) - P_(s-1)(2c - 1) (P Legendre's
+    polynomials); A : (s, s) integration matrix as in :func:`gauss_collocation`
+    (the Butcher tableau of the s-stage Radau IIA method, order 2s - 1,
+    L-stable); b = A[-1] (stiffly accurate: the end value is the last stage's).
+    """
+    coef = np.zeros(s + 1)
+    coef[s], coef[s - 1] = 1.0, -1.0
+    c = 0.5 * (np.sort(np.polynomial.legendre.legroots(coef).real) + 1.0)
+    c[-1] = 1.0   # exactly (the root finder leaves it an ulp off)
+    A = np.empty((s, s))
+    for k in range(s):
+        basis = np.polynomial.Polynomial.fromroots(np.delete(c, k))
+        prim = (basis / basis(c[k])).integ()
+        A[:, k] = prim(c) - prim(0.0)
+    return c, A, A[-1].copy()
+
+
 def collocate(rhs, y0, h, table, iterations, guess=None):
     """Fixed-point (Picard) iteration of Gauss collocation over one step of length h.
 

@@ -8,7 +8,7 @@ from .burn import burn_closed, burn_matched, spin_cannot_rise_in_burn
 from .coast import closed_antiderivative, coast
 from .rows import NEG_THRUST, NO_STOP, Law, Rows, State, rational_coefficients, where_rows
 from .kernels import spin_down_at_entry
-from .thrust import burn_thrust, climb
+from .thrust import burn_thrust, climb, collocation_rows
 
 #: Codes of the ``status`` column.
 STATUS = ("ok", NO_STOP, NEG_THRUST)
@@ -58,12 +58,13 @@ def solve(law, engine, P):
     """
     fast = (P.alpha == 0) & (P.V_ent >= P.V_opt)
     closed = _solve_closed
-    if engine != "matched":  # without propellant the engine never fires: matched's coasts
-        fast &= P.M_ch == 0
+    if engine != "matched":  # the burn by collocation, from V_opt with the spin stopped
+        fast &= (P.M_ch == 0) | _thrust_burn_smooth(law, P)
     if law.spin == "routh":
         fast &= np.isnan(P.I)
     elif law.spin == "dynamic":
-        fast &= spin_cannot_rise_in_burn(P)
+        if engine == "matched":
+            fast &= spin_cannot_rise_in_burn(P)
         closed = _solve_spin_down_closed
     out = (closed(law, engine, P) if fast.all()
            else _split(law, engine, P, fast, closed, _solve_general))
@@ -76,22 +77,28 @@ def solve(law, engine, P):
 
 
 def _solve_closed(law, engine, P):
-    """Closed-form missions: fixed spin rule, alpha = 0, matched engine, entry >= V_opt.
+    """Closed-form missions: fixed spin rule, alpha = 0, entry >= V_opt.
 
     The two coasting masses (entry M0 and burnt-out M0 - M_ch) share one
-    antiderivative over a stacked (2, m) axis.
+    antiderivative over a stacked (2, m) axis.  The matched burn is closed
+    too; the fixed-thrust burn is collocation (:func:`~.thrust.burn_thrust`).
     """
     engine_on = P.M_ch > 0
     every = bool(engine_on.all())           # the usual case: skip the selections
     on = (lambda a, b: a) if every else (lambda a, b: np.where(engine_on, a, b))  # noqa: E731
     omega = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)
     M = np.stack((P.M0, P.M0 - P.M_ch))
-    top = np.stack((P.V_ent, P.V_opt))      # where the coast at each mass starts
+    if engine == "matched":
+        L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
+        V_burnt = P.V_opt
+    else:
+        V_burnt, L_ps, T_ps = _thrust_burn(law, P, omega, engine_on)
+        ok_b = np.ones(P.F0.shape, bool)
+    top = np.stack((P.V_ent, V_burnt))      # where the coast at each mass starts
     G, ok = closed_antiderivative(law, P, M, omega, top)
     to_rest = G.between(top, 0.0)           # L_in at M0; L_v0 at M0 - M_ch
     L_in = to_rest[0]
     L_vopt = on(G.part(0).between(P.V_ent, P.V_opt), L_in)
-    L_ps, T_ps, ok_b = burn_closed(law, P, omega, M[0], M[1])
     L_ps, T_ps = on(L_ps, 0.0), on(T_ps, 0.0)
     L_v0 = on(to_rest[1], 0.0)
     status = np.zeros(P.F0.shape, np.int8)
@@ -102,6 +109,29 @@ def _solve_closed(law, engine, P):
     return {"L_in": L_in, "L_vopt": L_vopt, "L_ps": L_ps, "L_v0": L_v0,
             "L_tot": L_vopt + L_ps + L_v0, "T_ps": T_ps, "V_opt": P.V_opt,
             "omega_end": omega_end.copy(), "status": status}
+
+
+def _thrust_burn_smooth(law, P):
+    """Rows whose fixed-thrust burn from V_opt, the spin stopped if dynamic, is
+    collocation's (:func:`~.thrust.collocation_rows`)."""
+    w = P.omega0 if law.spin == "constant" else np.zeros_like(P.F0)
+    return collocation_rows(law, P, P.M0, P.M_ch * P.I_sp / np.where(P.R > 0, P.R, 1.0),
+                            P.V_opt, w)
+
+
+def _thrust_burn(law, P, omega, engine_on):
+    """(burn-out speed, L_ps, T_ps) of the fixed-thrust burn from V_opt at spin omega;
+    V_opt, 0 and 0 on rows without propellant.  Every row with propellant is
+    collocation's (:func:`_thrust_burn_smooth`, tested by :func:`solve`)."""
+    V, L, T = P.V_opt.copy(), np.zeros_like(P.F0), np.zeros_like(P.F0)
+    idx = where_rows(engine_on)
+    Pe = P.take(idx)
+    T_b = Pe.M_ch * Pe.I_sp / Pe.R
+    zero = np.zeros_like(T_b)
+    start = State(Pe.V_opt.copy(), zero, zero.copy(), omega[idx] * np.ones_like(T_b))
+    sb = burn_thrust(law, Pe, start, Pe.M0, T_b, smooth=np.ones(T_b.shape, bool))
+    V[idx], L[idx], T[idx] = sb.V, sb.x, sb.t
+    return V, L, T
 
 
 def _split(law, engine, P, mask, fn_true, fn_false):

@@ -1,9 +1,11 @@
 """Fixed thrust R: the constant_thrust engine, and the climb to V_opt after a slow entry.
 
-Time t is the variable, over the known burn time M_ch I_sp / R: fixed-step
-RK4, with stalls, restarts and the spin's stops and restarts as end points
-(:mod:`.switching`), and a crossing of a target speed as an end point too
-(:func:`_thrust_until`).
+Time t is the variable, over the known burn time M_ch I_sp / R.  Where the
+drag law is fixed for the whole burn and the penetrator cannot stall
+(:func:`collocation_rows`), Radau IIA collocation (:mod:`.thrust_collocation`);
+elsewhere fixed-step RK4, with stalls, restarts and the spin's stops and
+restarts as end points (:mod:`.switching`), and a crossing of a target speed
+as an end point too (:func:`_thrust_until`).
 """
 from __future__ import annotations
 
@@ -12,8 +14,13 @@ import numpy as np
 from .. import model
 from .integrate import rk4
 from .rows import (Rows, State, drag, inertia, rational_coefficients, spin_after, spin_of,
-                   spin_rate, step_groups)
+                   spin_rate, step_groups, where_rows)
 from .switching import rk4_until, switching
+from .thrust_collocation import fixed_thrust_burn
+
+#: Burns that suit it by Radau IIA collocation (:func:`collocation_rows`); False
+#: takes RK4 in time on every row, as before (benchmarks/bench_simulate.py times both).
+USE_COLLOCATION = True
 
 # Step counts, chosen so that every depth and time is within 1e-6 (relative) of
 # solve_ivp at rtol 1e-11 (tests/test_accuracy.py).
@@ -25,8 +32,77 @@ N_SPIN_THRUST = 16     # steps per the spin-down's length under a fixed thrust, 
 MAX_SPIN_THRUST_STEPS = 2 ** 15  # _thrust_spin_steps (the pass ends where the spin stops)
 
 
-def burn_thrust(law, P, st, M_start, T_burn):
-    """Constant-thrust engine: R fixed, speed free, for T_burn = M_ch I_sp/R, RK4 in t.
+def burn_thrust(law, P, st, M_start, T_burn, *, smooth=None):
+    """Constant-thrust engine: R fixed, speed free, for T_burn = M_ch I_sp/R.
+
+    M(t) = M_start - R t/I_sp; dV/dt from (1); d omega/dt from (2)-(4).  Rows
+    of :func:`collocation_rows` (fixed drag law, no stall) by Radau IIA
+    collocation (:func:`_burn_collocation`), the others, and any row whose
+    Newton iteration did not converge, by RK4 in t (:func:`_burn_thrust_rk4`).
+    Each row's result depends on that row alone.  ``smooth``: the rows'
+    :func:`collocation_rows` where the caller has it.  Returns the state at burn-out.
+    """
+    if smooth is None:
+        smooth = collocation_rows(law, P, M_start, T_burn, st.V, st.omega)
+    if not smooth.any():
+        return _burn_thrust_rk4(law, P, st, M_start, T_burn)
+    idx = where_rows(smooth)
+    out, fine = _burn_collocation(law, P.take(idx), st.take(idx), M_start[idx], T_burn[idx])
+    if isinstance(idx, slice) and fine.all():
+        return out
+    full = st.copy()
+    full.put(idx, out)
+    rest = ~smooth
+    rest[idx] |= ~fine
+    if rest.any():
+        full.put(rest, _burn_thrust_rk4(law, P.take(rest), st.take(rest), M_start[rest],
+                                        T_burn[rest]))
+    return full
+
+
+def collocation_rows(law, P, M_start, T_burn, V, omega):
+    """Rows whose fixed-thrust burn :func:`_burn_collocation` solves (a function of each row).
+
+    The drag law must be fixed for the whole burn: alpha = 0; spin 'none',
+    'constant', Routh's with the default I (omega = V/a), or dynamic spin at 0
+    that friction holds there at every speed (:func:`_spin_brakes_under_thrust`);
+    the thrust must move the penetrator from rest at both ends of the burn (the
+    net force at V = 0 is linear in the mass), so that it never stalls; V >= 0
+    and T_burn > 0.  All False where USE_COLLOCATION is off.
+    """
+    if not USE_COLLOCATION:
+        return np.zeros(np.shape(M_start), bool)
+    ok = (P.alpha == 0) & (T_burn > 0) & (V >= 0) & np.isfinite(V)
+    if law.spin == "routh":
+        ok &= np.isnan(P.I)
+    w = np.zeros_like(M_start) if law.spin != "constant" else P.omega0 * np.ones_like(M_start)
+    if law.spin == "dynamic":
+        ok &= (omega <= 0) & _spin_brakes_under_thrust(law, P, M_start, w)
+    if law.spin == "none":
+        F_rest = P.F0
+    else:   # F_V (V + Delta)/(p V + c) at V = 0; its limit F0/p where c = Delta = 0
+        p, c = rational_coefficients(law, P, M_start, w)
+        F_rest = np.where(c > 0, P.F0 * P.Delta / np.where(c > 0, c, 1.0), P.F0 / p)
+    push = (1.0 - P.k_rot) * P.R - F_rest   # the net force at rest less M g s
+    M_end = M_start - P.R * T_burn / P.I_sp
+    return ok & (push + M_start * P.gs > 0) & (push + M_end * P.gs > 0)
+
+
+def _burn_collocation(law, P, st, M_start, T_burn):
+    """The burn of :func:`burn_thrust` by :func:`~.thrust_collocation.fixed_thrust_burn`, on
+    rows of :func:`collocation_rows`: (state at burn-out, fine); rows not fine (Newton
+    not converged) need the RK4 burn."""
+    w = P.omega0 if law.spin == "constant" else np.zeros_like(M_start)
+    p, c = rational_coefficients(law, P, M_start, w)
+    V, L, fine = fixed_thrust_burn(st.V, M_start, T_burn, P.R / P.I_sp, (1.0 - P.k_rot) * P.R,
+                                   P.gs, P.F0, P.B, p, c, P.Delta, law.spin != "none")
+    M_end = M_start - P.R * T_burn / P.I_sp
+    omega = spin_after(law, P, V, M_end, np.zeros_like(V) if law.spin == "dynamic" else w)
+    return State(V, st.t + T_burn, st.x + L, omega), fine
+
+
+def _burn_thrust_rk4(law, P, st, M_start, T_burn):
+    """:func:`burn_thrust` by RK4 in t, any row.
 
     M(t) = M_start - R t/I_sp; dV/dt from (1), held at 0 while the penetrator is
     at rest and the thrust cannot move it; d omega/dt from (2)-(4), held at 0
