@@ -36,12 +36,14 @@ the two outputs are compared bit for bit.
 Targets: >= 2e6 missions/s (constant), >= 3e5 (dynamic), >= 10 000 x the loop.
 
 Usage: python benchmarks/bench_simulate.py [--n 1000000] [--ref-n 200] [--quick]
-                                           [--engine matched|constant_thrust]
+                                           [--engine matched|constant_thrust] [--old-n 20000]
 
 --engine constant_thrust times the fixed-thrust mode instead (R = 50.3 kN
-nominal; ignition at V_opt, speed free, integrated by RK4 in time with event
-location): far slower than the matched mode's closed forms, and not what the
-targets are for.
+nominal; ignition at V_opt, speed free), spins 'constant', 'dynamic' and
+'none': the burn by Radau IIA collocation (spart_uq/numerics/thrust_collocation.py),
+target >= 1e6 missions/s.  In the same run the old integrator (RK4 in time with
+event location, ``thrust.USE_COLLOCATION = False``) is timed on the first
+--old-n rows, and the two compared row by row.
 """
 import os
 
@@ -61,12 +63,14 @@ import numpy as np  # noqa: E402
 # Run from a checkout without installing the package.
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from spart_uq import simulate  # noqa: E402
-from spart_uq.numerics import kernels  # noqa: E402
+from spart_uq.numerics import kernels, thrust  # noqa: E402
 from spart_uq.numerics.reference import reference_mission  # noqa: E402
 
 SEED = 20240611
 SPINS = ("constant", "dynamic")
 TARGETS = {"constant": 2e6, "dynamic": 3e5}
+TARGET_THRUST = 1e6   # every spin law, engine constant_thrust
+SPINS_THRUST = ("constant", "dynamic", "none")
 TARGET_RATIO = 1e4
 #: (low, high) of each sampled input; M_ch is a fraction of M0.
 RANGES = {"F0": (22000.0, 33000.0), "B": (8.9, 13.3), "V_ent": (260.0, 485.0),
@@ -139,6 +143,23 @@ def peak_memory(n, spin, engine="matched"):
     return peak
 
 
+def old_burn(p, out, spin, rate, m, repeat):
+    """Print the old fixed-thrust integrator's speed (RK4 in t, thrust.USE_COLLOCATION off)
+    on the first m rows, the new one's ratio to it, and the largest deviation between them."""
+    head = {k: v[:m] for k, v in p.items()}
+    thrust.USE_COLLOCATION = False
+    try:
+        best, _, old = time_simulate(head, spin, min(repeat, 2), "constant_thrust")
+    finally:
+        thrust.USE_COLLOCATION = True
+    cols = ["L_ps", "L_v0", "L_tot", "T_ps"]
+    new = out.iloc[:m][cols].to_numpy()
+    dev = np.nanmax(np.abs(new / old[cols].to_numpy() - 1.0))
+    print(f"  old RK4 burn: {m / best:10,.0f} missions/s  (first {m:,} rows, best of "
+          f"{min(repeat, 2)}); collocation is {rate / (m / best):6.1f}x faster; "
+          f"max |new/old - 1| of L_ps, L_v0, L_tot, T_ps = {dev:.1e}")
+
+
 def verdict(value, target):
     return "meets" if value >= target else "MISSES"
 
@@ -151,12 +172,13 @@ def main(argv=None):
                     help="timed runs of simulate and of each loop (best kept)")
     ap.add_argument("--quick", action="store_true", help="smoke run: n = 20000, ref-n = 20")
     ap.add_argument("--engine", choices=("matched", "constant_thrust"), default="matched",
-                    help="engine mode of every timed call (the targets are for matched, "
-                         "the default)")
+                    help="engine mode of every timed call (default matched)")
+    ap.add_argument("--old-n", type=int, default=20_000,
+                    help="rows timed with the old RK4 fixed-thrust burn (constant_thrust)")
     args = ap.parse_args(argv)
     n, ref_n, n_acc, engine = args.n, args.ref_n, 20, args.engine
     if args.quick:
-        n, ref_n, n_acc, args.repeat = 20_000, 20, 5, 1
+        n, ref_n, n_acc, args.repeat, args.old_n = 20_000, 20, 5, 1, 2000
     ref_n = min(ref_n, n)
 
     pinned = pin_to_one_core()
@@ -176,16 +198,24 @@ def main(argv=None):
     print()
 
     p = sample(n)
-    simulate(sample(64), spin="dynamic")  # warm-up: imports, first-call costs
-    for spin in SPINS:
+    spins = SPINS if engine == "matched" else SPINS_THRUST
+    for spin in spins:   # warm-up: imports, first-call costs (numba's compilation)
+        simulate(sample(64), spin=spin, engine=engine)
+    for spin in spins:
         best, med, out = time_simulate(p, spin, args.repeat, engine)
         rate = n / best
         n_ok = int((out.status == "ok").sum())
         dev = max_rel_dev(p, out, spin, min(n_acc, n), engine)
+        target = TARGETS[spin] if engine == "matched" else TARGET_THRUST
         print(f"spin={spin!r}, engine={engine!r}")
         print(f"  vectorised : {rate:12,.0f} missions/s  (best {best:.3f} s, median {med:.3f} s "
-              f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {TARGETS[spin]:.0e}: "
-              f"{verdict(rate, TARGETS[spin])}")
+              f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {target:.0e}: "
+              f"{verdict(rate, target)}")
+        if engine == "constant_thrust":
+            old_burn(p, out, spin, rate, min(args.old_n, n), args.repeat)
+            best_m, _, _ = time_simulate(p, spin, args.repeat, "matched")
+            print(f"  matched engine, same rows and run: {n / best_m:12,.0f} missions/s; "
+                  f"constant_thrust runs at {best_m / best:.2f} of its speed")
         numpy_rate = None
         if kernels.available():
             kernels.USE_NUMBA = False    # the same call by the numpy code throughout
@@ -218,7 +248,7 @@ def main(argv=None):
     print()
     print("peak memory of one simulate call (tracemalloc; inputs excluded; the work arrays "
           "of one chunk are a fixed cost on top of the output):")
-    for spin in SPINS:
+    for spin in spins:
         sizes = (n // 4, n)
         peaks = [peak_memory(m, spin, engine) for m in sizes]
         line = ", ".join(f"n = {m:,}: {pk / 2**20:8.1f} MiB ({pk / m:5.1f} B/row)"

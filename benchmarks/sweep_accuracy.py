@@ -9,6 +9,7 @@ from ``reference_mission`` at rtol 1e-11, and the row where it occurs.
 
     python benchmarks/sweep_accuracy.py                  # 150 points, seeds 7 21 33 99
     python benchmarks/sweep_accuracy.py --n 40 --seeds 1
+    python benchmarks/sweep_accuracy.py --engine constant_thrust
 
 Exit status 1 if any deviation exceeds the contract (1e-6).
 """
@@ -55,11 +56,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=150, help="points per seed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[7, 21, 33, 99])
+    ap.add_argument("--engine", choices=("matched", "constant_thrust"), nargs="+",
+                    default=["matched", "constant_thrust"], help="engines swept (default both)")
     args = ap.parse_args(argv)
     t0, bad = time.perf_counter(), False
     print(f"{args.n} points per seed, seeds {args.seeds}; contract {CONTRACT:g}")
     for spin in ("none", "constant", "routh", "dynamic"):
-        for engine in ("matched", "constant_thrust"):
+        for engine in args.engine:
             for seed in args.seeds:
                 worst, where, compared, failed = worst_deviation(random_points(seed, args.n),
                                                                  spin, engine)
