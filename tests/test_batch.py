@@ -357,15 +357,21 @@ def chunk_folder(mc_reference, tmp_path):
     return folder
 
 
+def _folder_bytes(folder):
+    """{file name: bytes} of a samples.parquet folder."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
 def test_samples_assembled_in_any_ready_order_are_the_same_bytes(mc_reference, chunk_folder):
     from spart_uq.runner.assemble import SamplesAssembler
-    want = (mc_reference.out_dir / "samples.parquet").read_bytes()
+    want = _folder_bytes(mc_reference.out_dir / "samples.parquet")
+    assert len(want) == 4
     for order in ([3, 1, 0, 2], [0, 1, 2, 3], [2, 3, 1, 0]):
         with SamplesAssembler(chunk_folder, 4) as assembler:
             for i in order:
-                time.sleep(0.01)      # the thread waits for chunk 0 meanwhile
+                time.sleep(0.01)
                 assembler.ready(i)
-        assert (chunk_folder / "samples.parquet").read_bytes() == want, order
+        assert _folder_bytes(chunk_folder / "samples.parquet") == want, order
         assert not (chunk_folder / "samples.parquet.tmp").exists()
 
 
@@ -390,10 +396,18 @@ def test_samples_assembly_stops_cleanly_on_an_error(chunk_folder):
     assert not (chunk_folder / "samples.parquet.tmp").exists()
 
 
-def test_samples_assembly_that_cannot_write_names_the_file(chunk_folder):
+def test_samples_assembly_that_cannot_write_names_the_file(chunk_folder, monkeypatch):
+    import errno
+    import shutil as shutil_module
+
     from spart_uq.runner import ExecutionError
+    from spart_uq.runner import assemble
     from spart_uq.runner.assemble import SamplesAssembler
-    (chunk_folder / "samples.parquet.tmp").mkdir()        # the temporary file cannot be opened
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(assemble.os, "link", full)          # the part files cannot be made
+    monkeypatch.setattr(shutil_module, "copyfile", full)
     with pytest.raises(ExecutionError, match=r"cannot write .*samples\.parquet: "):
         with SamplesAssembler(chunk_folder, 4) as assembler:
             for i in range(4):

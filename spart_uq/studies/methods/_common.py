@@ -59,8 +59,8 @@ def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, s
                    "gain": gain, "seed": study.seed, "n_runs": ev.n_runs,
                    "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
-    # samples.parquet is assembled in a thread while the chunks run (the chunks
-    # in index order, each once it is on disk); pyarrow releases the GIL
+    # samples.parquet, a folder of the chunk files hard-linked, is built as each
+    # chunk is on disk (runner/assemble.py)
     with SamplesAssembler(folder, ev.n_chunks) as assembler:
         stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
                            rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
