@@ -191,7 +191,8 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     z = stats.norm.ppf(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
     point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
-             **{k: np.quantile(v, q) for k, q in qs.items()}}
+             # one selection for the three quantiles, the same values as three calls
+             **dict(zip(qs, np.quantile(v, list(qs.values()))))}
     if not intervals:
         ci = {}
     elif clustered:
@@ -278,12 +279,16 @@ def _bootstrap(v, qs, conf_level, num_resamples, seed):
 
 
 def _asymptotic(v, qs, z, point):
-    n, s = v.size, np.sort(v)
+    n = v.size
     out = {"mean": (point["mean"] - z * point["sd"] / np.sqrt(n),
                     point["mean"] + z * point["sd"] / np.sqrt(n))}
+    ranks = {}
     for k, q in qs.items():
         half = z * np.sqrt(n * q * (1 - q))
-        lo, hi = int(max(np.floor(n * q - half), 0)), int(min(np.ceil(n * q + half), n - 1))
+        ranks[k] = (int(max(np.floor(n * q - half), 0)), int(min(np.ceil(n * q + half), n - 1)))
+    # the order statistics by selection, not a full sort (10^7 values: ~1 s an output)
+    s = np.partition(v, sorted({r for pair in ranks.values() for r in pair}))
+    for k, (lo, hi) in ranks.items():
         out[k] = (s[lo], s[hi])
     return out
 
