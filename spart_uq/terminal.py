@@ -12,6 +12,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
+
+#: When the command started (before its heavy imports), for the report's start-up time.
+_STARTED = time.perf_counter()
 
 #: runner.BACKENDS, written out so that parsing the command line imports nothing heavy
 BACKENDS = ("loky", "dask")
@@ -62,7 +66,7 @@ def main(argv=None):
             raise ValueError("--scheduler: needs --backend dask")
         res = run_study(args.study, out=args.out, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, fresh=args.fresh, chunk_rows=args.chunk_rows,
-                        progress=not args.quiet, check=args.check)
+                        progress=not args.quiet, check=args.check, started=_STARTED)
     except (StudyError, ExecutionError, ValueError, TypeError) as e:
         print(f"spart-uq: error: {e}", file=sys.stderr)
         return 2

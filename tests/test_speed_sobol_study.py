@@ -63,3 +63,16 @@ def test_asymptotic_study_gives_the_analysers_intervals_and_reuses_the_runs(tmp_
     conv = pd.read_csv(out / "convergence.csv")
     last = conv[(conv["N"] == 512) & (conv["index"] == "S1")]["conf"].to_numpy()
     np.testing.assert_allclose(last, res.S1_conf, rtol=1e-12)
+
+
+def test_the_report_says_where_the_time_went(tmp_path):
+    res = run_study(write(tmp_path, ishigami_text('"asymptotic"', N=64)), out=tmp_path / "o",
+                    jobs=1, progress=False)
+    t = res.timings
+    phases = ("start-up [s]", "sampling [s]", "model [s]", "analysis [s]", "figures [s]",
+              "writing [s]")
+    assert all(t[k] >= 0 for k in phases)
+    assert t["model [s]"] == t["base: model runs [s]"]
+    assert t["analysis [s]"] == t["base: analysis [s]"]
+    text = res.report.read_text()
+    assert all(f"| {k.removesuffix(' [s]')} |" in text for k in phases)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import platform
 import sys
+import time
 from importlib import metadata
 
 import numpy as np
@@ -62,8 +63,11 @@ def write_report(result):
     study, out = result.study, result.out_dir
     method = REGISTRY[study.method]
     # the sections first: they may add tables that the findings read (variants)
+    t = time.perf_counter()
     sections = method.report(result) if method.report else []
     findings = method.findings(result) if method.findings else []
+    # nearly all of it drawing and saving the figures
+    result.timings["figures [s]"] = time.perf_counter() - t
     md, html = render(out, title=f"Study `{study.name}` ({study.method})",
                       description=study.description, findings=findings,
                       sections=sections, settings=settings_section(result))

@@ -34,7 +34,7 @@ class StudyResult:
 
 
 def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fresh=False,
-              chunk_rows=None, progress=True, check=False):
+              chunk_rows=None, progress=True, check=False, started=None):
     """Run a study file end to end (the ``spart-uq run`` command, as one call).
 
     Parameters
@@ -63,6 +63,9 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     check : bool, keyword-only
         A calibration's importance-sampling check (``--check``), as
         ``[calibration] check = true``; other methods refuse it.
+    started : float, optional, keyword-only
+        ``time.perf_counter()`` when the command started (the command line's),
+        for the ``start-up [s]`` timing; default: this call.
 
     Returns
     -------
@@ -85,6 +88,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     ValueError
         A bad ``jobs``, ``backend``, ``scheduler`` or ``chunk_rows``.
     """
+    started = time.perf_counter() if started is None else started
     study = load_study(path)
     probe_study(study)
     if chunk_rows is not None:
@@ -102,6 +106,8 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     _claim_folder(study, out_dir, fresh)
     result = StudyResult(study, out_dir)
     t0 = time.perf_counter()
+    # imports, the study file's checks, the trial run and the folder's claim
+    result.timings["start-up [s]"] = t0 - started
     opts = dict(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
                 progress=progress)
     if "check" in method.defaults:  # a calibration's --check

@@ -35,18 +35,30 @@ def posterior_draws(study):
     return tuple(post["inputs"]), read_posterior(post["file"], post["inputs"])
 
 
+def timed_design(result, design, study):
+    """``design(study)``, its time in ``result.timings["sampling [s]"]``."""
+    t = time.perf_counter()
+    out = design(study)
+    result.timings["sampling [s]"] = time.perf_counter() - t
+    return out
+
+
 def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     """Every variant of ``study`` on the unit ``design`` (None: plain Monte Carlo
     drawn on demand, or the rows of ``source``, generated on demand), each
     analysed by ``analyse(study, folder, ev)`` into tables.
 
     The base variant writes into the output folder, the others into
-    ``variants/<name>/``.
+    ``variants/<name>/``.  ``result.timings`` gets each variant's model runs and
+    analysis, and their totals ``model [s]`` and ``analysis [s]``.
     """
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
         run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source,
                     columns)
+    for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
+        result.timings[phase] = sum(result.timings[f"{name}: {key}"]
+                                    for name, _, _ in study.variants)
 
 
 def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source=None,
@@ -70,9 +82,12 @@ def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, s
         t = time.perf_counter()
     tables = analyse(study, folder, ev)
     result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
+    t = time.perf_counter()
     for key, df in tables.items():
         write_csv(df, folder / f"{key}.csv")
         result.tables[key if name == "base" else f"{name}/{key}"] = df
+    result.timings["writing [s]"] = (result.timings.get("writing [s]", 0.0)
+                                     + time.perf_counter() - t)
     result.variants.append((name, mdl, gain, tables["summary"]))
     if name == "base":
         result.sample = figure_sample(folder, ev.n_chunks)

@@ -12,7 +12,8 @@ def design(study):
 
 def run(study, result, opts):
     from . import _common
-    _common.run_chunked(study, result, opts, design(study), analyse)
+    _common.run_chunked(study, result, opts, _common.timed_design(result, design, study),
+                        analyse)
 
 
 def analyse(study, folder, ev):
