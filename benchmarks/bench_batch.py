@@ -10,11 +10,9 @@ the resident memory of the whole process tree (the CLI and its workers) every
 0.1 s.  Printed: wall time, model runs per second, the 2-worker speed-up, peak
 memory, and whether the two runs' summary.csv and samples.parquet are identical.
 
-samples.parquet is assembled in a thread while the chunks run: with --jobs 1 on
-the second core, which is otherwise idle, with --jobs 2 on the cores the workers
-use.  On a 2-core machine the command's 2-worker model-run phase is therefore
-slower than its share of the work alone.  So the benchmark also times the worker
-pool by itself: ``run_chunks`` on the same study's chunk task (evaluate, encode,
+The whole command is also run confined to one core (``taskset -c 0``, --jobs 1,
+where taskset exists): the figure for what both cores buy a user.  The benchmark
+also times the worker pool by itself: ``run_chunks`` on the same study's chunk task (evaluate, encode,
 checksum and write each chunk; no samples.parquet, no analysis), in a fresh
 subprocess per worker count.  That is the figure for "two workers against one";
 the whole command is the figure for what a user waits.
@@ -23,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,9 +49,11 @@ def tree_rss(proc):
     return total
 
 
-def run(study, out, jobs):
+def run(study, out, jobs, one_core=False):
     cmd = [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--out", str(out),
            "--jobs", str(jobs), "--quiet"]
+    if one_core:   # the whole command and its threads confined to core 0
+        cmd = ["taskset", "-c", "0", *cmd]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=ROOT)
     ps, peak, done = psutil.Process(p.pid), [0], threading.Event()
@@ -71,7 +72,7 @@ def run(study, out, jobs):
         raise SystemExit(f"run with --jobs {jobs} failed (exit {rc})")
     wall = time.perf_counter() - t0
     report = (out / "report.md").read_text()
-    model_s = float(re.search(r"base: model runs \[s\] ([0-9.]+)", report).group(1))
+    model_s = float(re.search(r"\| base: model runs \| ([0-9.e+]+) \|", report).group(1))
     return wall, model_s, peak[0]
 
 
@@ -112,19 +113,24 @@ def main():
         study = tmp / "mc_bench.toml"
         study.write_text(text)
         res = {}
-        for jobs in (1, 2):
-            res[jobs] = run(study, tmp / f"jobs{jobs}", jobs)
-            wall, model_s, peak = res[jobs]
-            print(f"--jobs {jobs}: wall {wall:7.1f} s, model runs {model_s:7.1f} s = "
+        one = shutil.which("taskset") is not None
+        for key, jobs in ((("core0", 1),) if one else ()) + ((1, 1), (2, 2)):
+            res[key] = run(study, tmp / f"jobs{key}", jobs, one_core=key == "core0")
+            wall, model_s, peak = res[key]
+            label = "taskset -c 0 --jobs 1" if key == "core0" else f"--jobs {jobs}"
+            print(f"{label:22s}: wall {wall:7.1f} s, model runs {model_s:7.1f} s = "
                   f"{args.n / model_s:,.0f} runs/s, peak memory {peak / 2**30:.2f} GiB")
+        if one:
+            print(f"speed-up, whole command, 2 workers on 2 cores against taskset -c 0 --jobs 1: "
+                  f"{res['core0'][0] / res[2][0]:.2f}x (target >= 1.8)")
         same_summary = (tmp / "jobs1/summary.csv").read_bytes() == \
             (tmp / "jobs2/summary.csv").read_bytes()
         a = pd.read_parquet(tmp / "jobs1/samples.parquet", columns=["run", "L_tot", "G"])
         b = pd.read_parquet(tmp / "jobs2/samples.parquet", columns=["run", "L_tot", "G"])
         print(f"speed-up of 2 workers over 1 in the command's model-run phase: "
-              f"{res[1][1] / res[2][1]:.2f}x (samples.parquet is assembled during it)")
-        print(f"speed-up, whole command: {res[1][0] / res[2][0]:.2f}x (samples.parquet is assembled "
-              "during the model runs: with --jobs 1 on the idle second core)")
+              f"{res[1][1] / res[2][1]:.2f}x")
+        print(f"speed-up, whole command, --jobs 2 against --jobs 1 (both on every core): "
+              f"{res[1][0] / res[2][0]:.2f}x")
         pool = {}
         for jobs in (1, 2):
             pool[jobs] = pool_only(study, tmp / f"pool{jobs}", jobs)
@@ -133,8 +139,8 @@ def main():
                   "(run_chunks: chunks computed, encoded, checksummed, written)")
         print(f"speed-up of 2 workers over 1 (worker pool alone): {pool[1] / pool[2]:.2f}x "
               "(target >= 1.7)")
-        print(f"peak memory of the process tree: {max(r[2] for r in res.values()) / 2**30:.2f} "
-              "GiB (target < 1.5 GB)")
+        print(f"peak memory of the process tree with 2 workers: {res[2][2] / 2**30:.2f} GiB "
+              "(target < 1.0 GiB)")
         print(f"identical results: summary.csv {same_summary}, samples (run, L_tot, G) "
               f"{a.equals(b)}")
 
