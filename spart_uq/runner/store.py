@@ -336,12 +336,18 @@ def prepare_folder(out_dir: str | os.PathLike, fingerprint: dict, *, fresh: bool
     _remove_temporaries(folder)
 
 
+_HELD: dict = {}  # (st_dev, st_ino) of the folders this process holds -> depth
+
+
 @contextlib.contextmanager
 def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
     """Hold an exclusive lock on ``out_dir`` (created if absent) for one run.
 
     The lock is an ``flock`` on the folder itself, so no file is left behind and
-    a killed run releases it.
+    a killed run releases it.  It is reentrant within a process: a study run
+    holds its folder's lock from claiming the folder to its report, and the
+    chunk runs inside take it again.  A second process is refused at once,
+    before it reads or removes anything (it does not wait: a run can take hours).
 
     Raises
     ------
@@ -354,16 +360,25 @@ def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
         yield
         return
     fd = os.open(folder, os.O_RDONLY)
+    st = os.fstat(fd)
+    key = (st.st_dev, st.st_ino)
     try:
+        if key not in _HELD:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ExecutionError(
+                    f"another run is writing to {folder}; wait for it or use another --out"
+                ) from None
+        _HELD[key] = _HELD.get(key, 0) + 1
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ExecutionError(
-                f"another run is writing to {folder}; wait for it or use another --out"
-            ) from None
-        yield
+            yield
+        finally:
+            _HELD[key] -= 1
+            if not _HELD[key]:
+                del _HELD[key]
     finally:
-        os.close(fd)  # closing the descriptor releases the lock
+        os.close(fd)  # closing the descriptor that took it releases the lock
 
 
 def _read_manifest(folder: Path) -> dict | None:

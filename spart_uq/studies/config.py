@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import stat
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -106,13 +108,18 @@ class Study:
         return hashlib.sha256(json.dumps(self.run_spec(), sort_keys=True).encode()).hexdigest()
 
 
+STUDY_FILE_MAX = 1 << 20  # bytes: a study file is a page of TOML; 1 MiB is far beyond
+
+
 def load_study(path):
     """Read and validate a study file (the TOML format of docs/studies.md and studies/).
 
     Parameters
     ----------
     path : str or os.PathLike
-        The study file, UTF-8 TOML.
+        The study file, UTF-8 TOML: a regular file (a link to one is followed)
+        of at most :data:`STUDY_FILE_MAX` bytes; a link to /dev/zero or a FIFO is
+        refused before it is read (GH issue 20).
 
     Returns
     -------
@@ -129,9 +136,24 @@ def load_study(path):
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        # O_NONBLOCK: opening a FIFO must not wait for a writer (regular files ignore it)
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb") as fh:
+            st = os.fstat(fh.fileno())
+            if not stat.S_ISREG(st.st_mode):
+                raise StudyError(f"{p}: not a regular file (a device, pipe or folder); "
+                                 "give a TOML study file")
+            data = fh.read(STUDY_FILE_MAX + 1)
     except OSError as e:
         raise StudyError(f"{p}: cannot read the study file ({e.strerror})") from None
+    if len(data) > STUDY_FILE_MAX:
+        raise StudyError(f"{p}: larger than {STUDY_FILE_MAX >> 20} MiB; not a study file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise StudyError(f"{p}: not UTF-8 text (byte 0x{data[e.start]:02x} on line {line}); "
+                         "save the study file as UTF-8") from None
     return parse_study(text, path=str(p))
 
 
@@ -186,6 +208,9 @@ def _build(raw, text, path):
                              f"{', '.join((*allowed_out, *events))}")
     if method != "table1" and not outputs:
         raise ValueError("study.outputs: name at least one output to analyse")
+    twice = sorted({o for o in outputs if outputs.count(o) > 1})
+    if twice:
+        raise ValueError(f"study.outputs: {', '.join(map(repr, twice))} named more than once")
     mdl = _model(_table(raw, "model"), "model")
     gain = _gain(_table(raw, "gain"), "gain")
     fixed = _fixed(_table(raw, "fixed"))
@@ -506,11 +531,22 @@ def _int(t, key, where, default, lo=None):
     return v
 
 
+NAME_MAX = 64  # characters of a study or variant name (it names a folder)
+
+
 def _string(t, key, where, default):
+    """A name that is one safe path component: letters, digits, '-', '_', '.',
+    not starting with '.' (no '.', '..' or hidden folders), at most NAME_MAX long."""
     v = t.get(key, default)
     if not isinstance(v, str) or not v or not all(c.isalnum() or c in "-_." for c in v):
         raise ValueError(f"{where}.{key}: must be a non-empty name of letters, digits, '-', "
                          f"'_' or '.'; got {v!r}")
+    if v.startswith("."):
+        raise ValueError(f"{where}.{key}: must not start with '.' (it names a folder: "
+                         f"'.', '..' or a hidden one); got {v!r}")
+    if len(v) > NAME_MAX:
+        raise ValueError(f"{where}.{key}: at most {NAME_MAX} characters (it names a "
+                         f"folder); got {len(v)}")
     return v
 
 

@@ -1,20 +1,20 @@
 """run_study: a study file in, a folder of tables, figures and a report out."""
 from __future__ import annotations
 
-import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pandas as pd
 
-from ..runner import ExecutionError, StaleRunError, check_pool_options
+from ..runner import ExecutionError, check_pool_options
 from ..runner.assemble import SamplesAssembler  # noqa: F401  (its old home)
-from ..runner.store import MANIFEST_NAME, folder_lock
-from .config import Study, StudyError, load_study, parse_study
+from . import checks, folders
+from .config import Study, StudyError, load_study
 from .methods import REGISTRY, _common
 
 DEFAULT_ROOT = Path("outputs")
+_ROW_BYTES = 200       # bytes of a model run's row where no trial run measured it
 PROBE_ROWS = 16        # runs per scenario and variant of the trial run (probe_study)
 
 
@@ -90,7 +90,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     """
     started = time.perf_counter() if started is None else started
     study = load_study(path)
-    probe_study(study)
+    row_bytes = probe_study(study) or _ROW_BYTES
     if chunk_rows is not None:
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
             raise ValueError(f"chunk_rows: must be a positive integer; got {chunk_rows!r}")
@@ -101,25 +101,28 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
                          f"{study.path} is a {study.method!r} study")
     if method.chunked:
         check_pool_options(jobs, backend, scheduler)   # before --fresh deletes anything
-    out_dir = Path(out) if out is not None else DEFAULT_ROOT / study.name
-    _prepare(out_dir)
-    _claim_folder(study, out_dir, fresh)
-    result = StudyResult(study, out_dir)
-    t0 = time.perf_counter()
-    # imports, the study file's checks, the trial run and the folder's claim
-    result.timings["start-up [s]"] = t0 - started
-    opts = dict(jobs=jobs, backend=backend, scheduler=scheduler, fresh=fresh,
-                progress=progress)
-    if "check" in method.defaults:  # a calibration's --check
-        opts["check"] = check
-    method.run(study, result, opts)
-    result.timings["total [s]"] = time.perf_counter() - t0
-    _copy_study(path, out_dir)  # only now: a refused folder keeps its own copy
-    from .report import write_report
-    try:
-        result.report = write_report(result)
-    except OSError as e:  # tables and chunks are on disk already
-        raise ExecutionError(f"cannot write the report in {out_dir}: {e.strerror or e}") from None
+    out_dir = folders.out_folder(out, study)
+    checks.check_fits(study, row_bytes, out_dir, jobs)   # before anything is allocated
+    with folders.claim(study, out_dir, fresh, path):
+        result = StudyResult(study, out_dir)
+        t0 = time.perf_counter()
+        # imports, the study file's checks, the trial run and the folder's claim
+        result.timings["start-up [s]"] = t0 - started
+        # fresh=False: claim() has removed the earlier run's files already, and only
+        # those (the runner's fresh would remove the whole chunks folder)
+        opts = dict(jobs=jobs, backend=backend, scheduler=scheduler, fresh=False,
+                    progress=progress)
+        if "check" in method.defaults:  # a calibration's --check
+            opts["check"] = check
+        method.run(study, result, opts)
+        result.timings["total [s]"] = time.perf_counter() - t0
+        folders.copy_study(path, out_dir)  # only now: a refused folder keeps its own copy
+        from .report import write_report
+        try:
+            result.report = write_report(result)
+        except OSError as e:  # tables and chunks are on disk already
+            raise ExecutionError(f"cannot write the report in {out_dir}: "
+                                 f"{e.strerror or e}") from None
     return result
 
 
@@ -130,23 +133,31 @@ def probe_study(study, rows=PROBE_ROWS):
     together (e.g. R = 0 where a row enters below V_opt): the model raises them
     here, as a StudyError naming the file, the variant and the scenario, instead
     of from the first chunk of the run.  The trial points are random draws of
-    the inputs' distributions, not the study's design.
+    the inputs' distributions, not the study's design.  A scenario whose trial
+    runs give no finite value of an output is refused too
+    (:func:`~.checks.trial_outcome`).
+
+    Returns the bytes of a model run's row in memory (None where not measured).
     """
     method = REGISTRY[study.method]
     if method.probe is not None:
         method.probe(study)
-        return
+        return None
     if not method.chunked:
-        return
+        return None
+    sizes = []
     for name, mdl, gain in study.variants:
         for j, scen in enumerate(study.scenarios):
             ev = _common.evaluator(study, mdl, gain, (scen,), None, rows, rows)
+            where = f"Table 1 row {scen['row']}" if "row" in scen else f"scenario {j}"
             try:
-                ev(0)
+                frame = ev(0)
             except (ValueError, TypeError) as e:
-                where = f"Table 1 row {scen['row']}" if "row" in scen else f"scenario {j}"
                 raise StudyError(f"{study.path}: a trial run of variant '{name}' ({where}) "
                                  f"fails: {e}") from None
+            checks.trial_outcome(study, frame, name, where)
+            sizes.append(frame.memory_usage(index=False).sum() / max(len(frame), 1))
+    return max(sizes, default=None)
 
 
 def check_study(path):
@@ -165,89 +176,11 @@ def check_study(path):
     Raises
     ------
     StudyError
-        The file is invalid, or a trial run of a few rows of each scenario and
-        variant (:func:`probe_study`) fails in the model.
+        The file is invalid, a trial run of a few rows of each scenario and
+        variant (:func:`probe_study`) fails in the model or gives no finite
+        output, or a run would not fit this machine's memory or free disk
+        (:func:`~.checks.check_fits`).
     """
     study = load_study(path)
-    probe_study(study)
+    checks.check_fits(study, probe_study(study) or _ROW_BYTES)
     return study
-
-
-def _prepare(out_dir):
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ExecutionError(f"cannot create the output folder {out_dir}: "
-                             f"{e.strerror or e}") from None
-
-
-def _claim_folder(study, out_dir, fresh):
-    """Refuse a folder that holds another study's results, or with ``fresh`` clear them.
-
-    A run keeps a copy of its study file in the folder (``study.toml``); a
-    folder whose copy differs from ``study`` in what the runs depend on
-    (:meth:`~.config.Study.run_spec`: seed, method, inputs, design, scenarios,
-    model) belongs to another study.  A copy that differs only in comments,
-    description, outputs other than G, or analysis settings (num_resamples,
-    conf_level, convergence) is this study: its runs are reused and the
-    analysis, tables and report made anew.  Chunked studies are also checked chunk folder by
-    chunk folder (:func:`~spart_uq.runner.run_chunks`); this check covers the
-    deterministic table and the tables, figures and report around the chunks.
-    """
-    kept = out_dir / "study.toml"
-    ours = (kept.is_file() or (out_dir / "chunks" / MANIFEST_NAME).is_file()
-            or (out_dir / "chain" / "manifest.json").is_file())  # a calibration's checkpoint
-    if fresh:
-        if ours:
-            with folder_lock(out_dir):
-                _clear_run(out_dir)
-        return
-    try:
-        old = kept.read_text(encoding="utf-8") if kept.is_file() else None
-    except (OSError, UnicodeDecodeError) as e:
-        raise StaleRunError(f"{out_dir}: cannot read its study.toml ({e}); use --fresh to "
-                            "start over or another --out") from None
-    if old is not None and old != study.source:
-        try:
-            earlier = parse_study(old)
-        except (StudyError, ValueError, TypeError):
-            earlier = None
-        if earlier is not None and earlier.fingerprint() == study.fingerprint():
-            return  # comments, description, analysis settings: the runs are reused
-        was = _describe(earlier) if earlier is not None else "another study file"
-        now = _describe(study)
-        what = (f"{was}, not of {study.path} ({now})" if was != now else
-                f"an earlier version of {study.path}, whose inputs, design, scenarios or "
-                "model differ (an edit of comments, description, outputs or analysis "
-                "settings alone would reuse the runs)")
-        raise StaleRunError(f"{out_dir} holds the results of {what}; use --fresh to start "
-                            "over or another --out")
-
-
-def _describe(study):
-    """A study in a few words: name, method and seed."""
-    return f"study '{study.name}' ({study.method}, seed {study.seed})"
-
-
-def _clear_run(out_dir):
-    """Delete what an earlier run wrote in ``out_dir``: chunks, variants, samples,
-    tables, figures, report and study copy (the folder itself and other files stay)."""
-    paths = [out_dir / n for n in ("chunks", "variants", "samples.parquet",
-                                   "samples.parquet.tmp", "report.md", "report.html",
-                                   "study.toml", "chain", "posterior.parquet")]
-    paths += sorted(out_dir.glob("*.csv")) + sorted(out_dir.glob("*.png"))
-    for p in paths:
-        try:
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p)
-            elif p.exists() or p.is_symlink():
-                p.unlink()
-        except OSError as e:
-            raise ExecutionError(f"--fresh: cannot remove {p}: {e.strerror or e}") from None
-
-
-def _copy_study(path, out_dir):
-    try:
-        shutil.copyfile(path, out_dir / "study.toml")
-    except OSError as e:
-        raise ExecutionError(f"cannot write {out_dir / 'study.toml'}: {e.strerror or e}") from None
