@@ -6,12 +6,12 @@ import numpy as np
 from .. import model
 from .burn import burn_closed, burn_matched, spin_cannot_rise_in_burn
 from .coast import closed_antiderivative, coast
-from .rows import NEG_THRUST, NO_STOP, Law, Rows, State, rational_coefficients, where_rows
+from .rows import NEG_THRUST, NO_STOP, NON_FINITE, Law, Rows, State, rational_coefficients, where_rows
 from .kernels import spin_down_at_entry
 from .thrust import burn_thrust, climb, collocation_rows
 
 #: Codes of the ``status`` column.
-STATUS = ("ok", NO_STOP, NEG_THRUST)
+STATUS = ("ok", NO_STOP, NEG_THRUST, NON_FINITE)
 
 #: Output columns of :func:`spart_uq.simulate`, with units.
 OUTPUTS = {
@@ -68,12 +68,21 @@ def solve(law, engine, P):
         closed = _solve_spin_down_closed
     out = (closed(law, engine, P) if fast.all()
            else _split(law, engine, P, fast, closed, _solve_general))
+    _flag_non_finite(out)
     bad = out["status"] != 0
     if bad.any():
         for k in OUTPUTS:
             if k != "V_opt":
                 out[k][bad] = np.nan
     return out
+
+
+def _flag_non_finite(out):
+    """Status NON_FINITE for 'ok' rows with an output that is not finite (an
+    overflow, e.g. B = 1e304 or V_ent = 1e155 gave L_tot = inf as 'ok'; GH issue 20)."""
+    ok = out["status"] == 0
+    finite = np.logical_and.reduce([np.isfinite(out[k]) for k in OUTPUTS])
+    out["status"][ok & ~finite] = STATUS.index(NON_FINITE)
 
 
 def _solve_closed(law, engine, P):

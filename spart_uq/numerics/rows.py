@@ -3,7 +3,7 @@
 The phases (:mod:`.coast`, :mod:`.spin_down`, :mod:`.burn`, :mod:`.thrust`)
 take a :class:`Rows` of parameters (one entry per trajectory) and a
 :class:`State` where they start, and return where they end.  Here also: the
-status messages of rows without a depth (NO_STOP, NEG_THRUST), the drag and
+status messages of rows without a depth (NO_STOP, NEG_THRUST, NON_FINITE), the drag and
 spin rules of each law, and the spin rate of Eqs. (2)-(4).  Step counts are
 functions of each row alone (never of the other rows of a block):
 :func:`step_groups` groups the rows that share one.
@@ -18,6 +18,8 @@ from .. import model
 
 NO_STOP = "no stop: the soil drag at low speed does not exceed the weight M g sin(theta)"
 NEG_THRUST = "negative thrust: holding V_opt would need R < 0 (drag below the weight)"
+NON_FINITE = ("non-finite: a depth, time or speed overflows float64 (inputs too extreme "
+              "to compute)")
 
 
 def where_rows(mask):

@@ -200,7 +200,12 @@ def _broadcast(inputs):
 
 def _numeric(name, value):
     """``value`` as a float array of at most one dimension, or TypeError/ValueError
-    naming the input: booleans, strings, dates and durations are not numbers here."""
+    naming the input: booleans, strings, dates and durations are not numbers here,
+    and a masked array with masked entries is refused (its mask would be lost)."""
+    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
+        raise TypeError(f"input {name!r} is a masked array with "
+                        f"{int(np.ma.getmaskarray(value).sum())} masked entries, which would be "
+                        "computed as if unmasked; fill them (numpy.ma.filled) or drop those rows")
     raw = np.asarray(value)
     kind = raw.dtype.kind
     if kind == "O":

@@ -9,6 +9,7 @@ import pandas as pd
 
 from .. import model
 from ..numerics import simulate
+from ..numerics.rows import NON_FINITE
 from ..numerics.simulate import _broadcast, _numeric  # simulate's own input checks
 
 TWIN_DRAGS = ("poncelet", "same_law")
@@ -84,7 +85,17 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     spinning = simulate(spin_in, **simulate_options)
     twin = simulate(twin_in, **twin_opts)
     L_spin, L_twin = spinning["L_tot"].to_numpy(), twin["L_tot"].to_numpy()
-    out = pd.DataFrame({"L_spin": L_spin, "L_twin": L_twin, "G": L_spin / L_twin - 1.0,
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        G = L_spin / L_twin - 1.0
+    # two depths, yet no finite G (a twin depth of 0, or an overflow): NaN and its
+    # own status, never 'ok' (GH issue 20)
+    odd = ~np.isfinite(G) & np.isfinite(L_spin) & np.isfinite(L_twin)
+    if odd.any():
+        G = np.where(odd, np.nan, G)
+        spinning = spinning.copy()
+        spinning.loc[odd, "status"] = NON_FINITE  # by position: simulate's index is
+        # a RangeIndex here, the caller's index being put back at the end
+    out = pd.DataFrame({"L_spin": L_spin, "L_twin": L_twin, "G": G,
                         "twin_status": twin["status"].array})
     out = pd.concat([out, spinning.reset_index(drop=True)], axis=1)
     if index is not None:
