@@ -11,7 +11,10 @@ exits with status 2; nothing already computed is removed.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 import time
 
 #: When the command started (before its heavy imports), for the report's start-up time.
@@ -44,16 +47,53 @@ def _parser():
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as Ctrl-C is: the same clean stop (the
+    worker pool closed and its processes ended, finished chunks kept)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_stops():
+    """SIGTERM raises :class:`Terminated` while the command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
+    with _sigterm_stops():
+        try:
+            return _main(args)
+        finally:
+            _end_workers()
+
+
+def _end_workers():
+    """The worker pool's processes ended before exit (see runner.pools.end_workers)."""
+    pools = sys.modules.get("spart_uq.runner.pools")
+    if pools is not None:  # nothing to end where no pool was ever imported
+        with contextlib.suppress(KeyboardInterrupt):
+            pools.end_workers()
+
+
+def _main(args):
     try:
         # imported here, inside the handlers: a Ctrl-C while they load (about a
         # second) is reported like any other
         from .runner import ExecutionError
         from .studies import StudyError, check_study, run_study
-    except KeyboardInterrupt:
-        print("spart-uq: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        return _interrupted(e, "")
     try:
         if args.command == "check":
             s = check_study(args.study)
@@ -70,10 +110,12 @@ def main(argv=None):
     except (StudyError, ExecutionError, ValueError, TypeError) as e:
         print(f"spart-uq: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("spart-uq: interrupted; finished chunks are kept, run again to resume",
-              file=sys.stderr)
-        return 130
+    except MemoryError:  # what check's estimate did not foresee: one line, not a traceback
+        print("spart-uq: error: out of memory; lower N, num_resamples or [run] chunk_rows, "
+              "or use --jobs 1 (finished chunks are kept)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as e:
+        return _interrupted(e, "; finished chunks are kept, run again to resume")
     for name, st in res.runs.items():
         if st.retried:
             print(f"spart-uq: warning: a worker process died; chunks {st.retried} of "
@@ -89,6 +131,15 @@ def main(argv=None):
         print(f"spart-uq: warning: {line}", file=sys.stderr)
     print(f"report: {res.report}")
     return 0
+
+
+def _interrupted(e, what):
+    """One line for Ctrl-C (exit 130) or SIGTERM (exit 143)."""
+    if isinstance(e, Terminated):
+        print(f"spart-uq: terminated (SIGTERM){what}", file=sys.stderr)
+        return 143
+    print(f"spart-uq: interrupted{what}", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":

@@ -85,6 +85,7 @@ def dask_pool(*, scheduler: str | None, workers: int) -> Iterator["DaskPool"]:
 
 def _connect(distributed, address: str):
     """A client of ``address`` with at least one worker, or ExecutionError."""
+    _resolve(address)
     try:
         client = distributed.Client(
             address, timeout=CONNECT_TIMEOUT_S, set_as_default=False
@@ -103,6 +104,19 @@ def _connect(distributed, address: str):
             f"(none joined within {CONNECT_TIMEOUT_S:g} s)"
         ) from None
     return client
+
+
+def _resolve(address: str) -> None:
+    """ExecutionError at once for a host name that does not resolve (distributed
+    would retry it for the whole timeout)."""
+    import socket
+
+    host = address.split("://", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    try:
+        socket.getaddrinfo(host, None)
+    except (socket.gaierror, UnicodeError):
+        raise ExecutionError(f"cannot reach the dask scheduler at {address}: unknown host "
+                             f"{host!r}; check --scheduler") from None
 
 
 class DaskPool:

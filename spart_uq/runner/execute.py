@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -20,6 +21,8 @@ from .store import ChunkPlace, chunk_state, chunks_dir, folder_lock, prepare_fol
 __all__ = ["BACKENDS", "RunStats", "check_pool_options", "run_chunks"]
 
 BACKENDS = ("loky", "dask")
+#: A dask scheduler's address: [protocol://]host:port (host a name, IPv4 or [IPv6])
+_SCHEDULER = re.compile(r"((tcp|tls|ucx|ws|wss)://)?([A-Za-z0-9._-]+|\[[0-9A-Fa-f:.]+\]):\d{1,5}/?")
 
 
 @dataclass
@@ -251,6 +254,11 @@ def check_pool_options(jobs, backend, scheduler) -> None:
         raise ValueError(f"scheduler is only used with backend='dask', got backend={backend!r}")
     if scheduler is not None and not isinstance(scheduler, str):
         raise TypeError(f"scheduler must be an address string, got {type(scheduler).__name__}")
+    if scheduler is not None and not _SCHEDULER.fullmatch(scheduler):
+        # checked here: distributed would retry such an address until its timeout,
+        # then print a traceback from Client.__del__ (GH issue 20)
+        raise ValueError(f"--scheduler: {scheduler!r} is not a scheduler address; expected "
+                         "[PROTOCOL://]HOST:PORT, e.g. tcp://10.0.0.5:8786")
     if backend == "dask":
         require_dask()
 

@@ -30,7 +30,7 @@ from joblib.externals.loky.process_executor import TerminatedWorkerError
 
 from .store import encode_chunk, store_chunk
 
-__all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk"]
+__all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers"]
 
 
 @contextlib.contextmanager
@@ -64,6 +64,23 @@ def _children_ignore_sigint() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def end_workers() -> None:
+    """End loky's worker processes now (they are kept for reuse between runs).
+
+    Called when the command ends, and at once on Ctrl-C or SIGTERM: left alone,
+    interpreter exit waits for each worker to shut down by itself (8 s after a
+    study on this 2-core machine), and a killed parent leaves them running,
+    holding its stderr open.  Killing them is safe: finished chunks are on
+    disk, unfinished ones leave only temporary files.
+    """
+    from joblib.externals.loky import reusable_executor
+
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        with contextlib.suppress(Exception):
+            executor.shutdown(wait=True, kill_workers=True)
 
 
 class WorkerDied(Exception):
