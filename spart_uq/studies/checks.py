@@ -50,7 +50,8 @@ def _inputs(study):
 
 def n_runs(study):
     """Model runs of one variant of ``study``, from its settings alone (None if the
-    method's count is not known here)."""
+    method's count is not known here, as for 'reliability', whose max_runs is a cap
+    it usually stops far below)."""
     s, d, scen = study.settings, len(study.inputs), len(study.scenarios)
     counts = {
         "sobol": lambda: s["N"] * ((2 * d + 2) if s["second_order"] else (d + 2))
@@ -58,7 +59,6 @@ def n_runs(study):
         "morris": lambda: s["trajectories"] * (d + 1),
         "montecarlo": lambda: s["N"] * scen,
         "design": lambda: s["N"] * max(len(s.get("values") or ()), 1),
-        "reliability": lambda: s["max_runs"],
     }
     try:
         return int(counts[study.method]())
@@ -80,8 +80,8 @@ def needs(study, bytes_per_run, jobs=None):
     if runs is None:
         return None
     s, d = study.settings, len(study.inputs)
-    size_key = {"sobol": "sobol.N", "morris": "morris.trajectories",
-                "reliability": "reliability.max_runs"}.get(study.method, f"{study.method}.N")
+    size_key = {"sobol": "sobol.N", "morris": "morris.trajectories"}.get(
+        study.method, f"{study.method}.N")
     disk = runs * bytes_per_run * len(study.variants)
     analysis = runs * 8 * (len(study.outputs) + 4) + (runs * d * 8 if study.method in
                                                        ("sobol", "morris") else 0)
