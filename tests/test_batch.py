@@ -314,8 +314,9 @@ def test_fresh_removes_the_earlier_study_s_files_only(mc_reference, tmp_path):
     table1 = TESTS.parent / "studies" / "table1.toml"
     assert main(["run", str(table1), "--out", str(folder), "--quiet", "--fresh"]) == 0
     new = {p.name for p in folder.iterdir()}
+    # spart-run.json: the list of the run's own files, which a later --fresh removes (issue 20)
     assert new == {"notes.txt", "table1.csv", "fig1.png", "fig2.png", "table1_deviation.png",
-                   "report.md", "report.html", "study.toml"}
+                   "report.md", "report.html", "study.toml", "spart-run.json"}
     assert (folder / "study.toml").read_bytes() == table1.read_bytes()
 
 

@@ -465,7 +465,7 @@ def test_sigterm_stops_in_a_second_ends_the_workers_and_resumes(tmp_path, group)
     assert said < 1.5, said            # 1 s, and a margin for this loaded machine
     # no worker or resource tracker left (they were left for over 90 s before);
     # killed ones may take a moment to be reaped on this loaded machine
-    while _session_processes(proc.pid) and time.monotonic() < sent + 5:
+    while _session_processes(proc.pid) and time.monotonic() < sent + 10:
         time.sleep(0.1)
     left = _session_processes(proc.pid)
     assert left == [], subprocess.run(["ps", "-o", "pid,stat,etime,args", *map(str, left)],

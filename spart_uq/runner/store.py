@@ -336,23 +336,30 @@ def prepare_folder(out_dir: str | os.PathLike, fingerprint: dict, *, fresh: bool
     _remove_temporaries(folder)
 
 
-_HELD: dict = {}  # (st_dev, st_ino) of the folders this process holds -> depth
+_HELD: dict = {}  # (st_dev, st_ino) of the folders a whole run holds here -> depth
 
 
 @contextlib.contextmanager
-def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
+def folder_lock(out_dir: str | os.PathLike, *, hold: bool = False) -> Iterator[None]:
     """Hold an exclusive lock on ``out_dir`` (created if absent) for one run.
 
     The lock is an ``flock`` on the folder itself, so no file is left behind and
-    a killed run releases it.  It is reentrant within a process: a study run
-    holds its folder's lock from claiming the folder to its report, and the
-    chunk runs inside take it again.  A second process is refused at once,
-    before it reads or removes anything (it does not wait: a run can take hours).
+    a killed run releases it.  A second holder is refused at once, before it
+    reads or removes anything (it does not wait: a run can take hours).
+
+    Parameters
+    ----------
+    hold : bool, keyword-only
+        Hold it for a whole run: further ``folder_lock`` calls on the folder
+        in this process pass through while it is held (a study run holds its
+        folder from claiming it to its report; the chunk runs inside take it
+        again).  Without it, a second lock in the same process is refused as
+        another process's would be.
 
     Raises
     ------
     ExecutionError
-        If another process holds the lock, or the folder cannot be created.
+        If another run holds the lock, or the folder cannot be created.
     """
     folder = Path(out_dir)
     _guard_os(folder, folder.mkdir, parents=True, exist_ok=True)
@@ -370,13 +377,15 @@ def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
                 raise ExecutionError(
                     f"another run is writing to {folder}; wait for it or use another --out"
                 ) from None
-        _HELD[key] = _HELD.get(key, 0) + 1
+        if hold or key in _HELD:
+            _HELD[key] = _HELD.get(key, 0) + 1
         try:
             yield
         finally:
-            _HELD[key] -= 1
-            if not _HELD[key]:
-                del _HELD[key]
+            if key in _HELD:
+                _HELD[key] -= 1
+                if not _HELD[key]:
+                    del _HELD[key]
     finally:
         os.close(fd)  # closing the descriptor that took it releases the lock
 

@@ -68,7 +68,7 @@ def claim(study, out_dir, fresh, study_path):
     for name, *_ in study.variants[1:]:
         variant_folder(out_dir, name)
     _mkdir(out_dir)
-    with folder_lock(out_dir):
+    with folder_lock(out_dir, hold=True):
         if fresh:
             clear_run(out_dir, study_path)
         else:
