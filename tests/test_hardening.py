@@ -410,7 +410,7 @@ def test_estimates_follow_n_and_chunk_size():
     (mem_s, _), (disk_s, _) = checks.needs(small, 200, jobs=2)[0][0], checks.needs(small, 200)[1]
     (mem_b, key), (disk_b, _) = checks.needs(big, 200, jobs=2)[0][0], checks.needs(big, 200)[1]
     assert key == "montecarlo.N" and mem_b == 10_000 * mem_s and disk_b == 10_000 * disk_s
-    assert disk_s == 2 * 200 * 200                       # chunks and samples.parquet
+    assert disk_s == 200 * 200       # the chunks (samples.parquet hard-links them)
     chunk = checks.needs(big, 200, jobs=2)[0][-1]
     assert chunk == (50 * checks.CHUNK_BYTES_PER_RUN * 2, "run.chunk_rows")
 
