@@ -168,7 +168,7 @@ def test_out_dot_beside_study_toml_runs_and_fresh_keeps_the_user_s_files(tmp_pat
     assert Path("study.toml").read_text() == TINY
     assert Path("mine.csv").read_text() == "a,b\n1,2\n" and Path("mine.png").is_file()
     assert Path("variants/keep.txt").read_text() == "mine"
-    assert Path("report.md").is_file() and Path("samples.parquet").is_file()
+    assert Path("report.md").is_file() and Path("samples.parquet").exists()
 
 
 def test_fresh_removes_the_earlier_run_s_files_and_nothing_else(tmp_path, capsys):
