@@ -159,3 +159,18 @@ def test_posterior_rows_resample_joint_draws_seeded_and_by_block(tmp_path):
 def _first_index(seed):
     ss = np.random.SeedSequence(seed, spawn_key=(16, 9, 0))
     return int(np.random.default_rng(ss).integers(0, 500, 4096)[0])
+
+
+def test_an_observed_spin_gain_runs_spin_gain_with_the_gas_inputs():
+    """G observed: the likelihood comes from spin_gain's G (thrust loss with a
+    calibrated gas input nu), one call over walkers x tests."""
+    from spart_uq.probability.gain import spin_gain
+    gain = {"twin_drag": "poncelet", "thrust_loss": True, "spinup_speed_loss": 0.05}
+    pri = {"b": md("b", {"dist": "uniform", "low": 0.1, "high": 0.3}),
+           "nu": md("nu", {"dist": "uniform", "low": 0.5, "high": 0.67})}
+    g = spin_gain({**TESTS, "b": 0.2, "nu": 0.585}, **gain)["G"].to_numpy()
+    p = cal.make_problem(pri, TESTS, {"G": g + 0.001}, {"G": 0.01}, gain=gain)
+    theta = np.array([[0.2, 0.585], [0.25, 0.6]])
+    want = [stats.norm(spin_gain({**TESTS, "b": b, "nu": nu}, **gain)["G"], 0.01)
+            .logpdf(g + 0.001).sum() + np.log(1 / 0.2 / 0.17) for b, nu in theta]
+    np.testing.assert_allclose(cal.LogPosterior(p)(theta), want, rtol=1e-12)
