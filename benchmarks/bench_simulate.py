@@ -102,13 +102,23 @@ def pin_to_one_core():
 
 
 def time_simulate(p, spin, repeat, engine="matched"):
-    """Best and median wall time [s] of simulate(p) over ``repeat`` runs, and the result."""
-    times, out = [], None
+    """Best and median wall time [s] of simulate(p) over ``repeat`` runs, and the result.
+
+    The best CPU time of the process over the same runs is kept in CPU_BEST[0]: on a
+    machine shared with other work the wall time also counts the waits for the core,
+    the CPU time (one thread, pinned) only the time on it.
+    """
+    times, cpu, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = simulate(p, spin=spin, engine=engine)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    CPU_BEST[0] = min(cpu)
     return min(times), float(np.median(times)), out
+
+
+CPU_BEST = [float("nan")]
 
 
 def time_reference(p, v_opt, spin, m, rtol, method="DOP853", engine="matched"):
@@ -143,7 +153,7 @@ def peak_memory(n, spin, engine="matched"):
     return peak
 
 
-def old_burn(p, out, spin, rate, m, repeat):
+def old_burn(p, out, spin, rate, cpu_rate, m, repeat):
     """Print the old fixed-thrust integrator's speed (RK4 in t, thrust.USE_COLLOCATION off)
     on the first m rows, the new one's ratio to it, and the largest deviation between them."""
     head = {k: v[:m] for k, v in p.items()}
@@ -156,7 +166,8 @@ def old_burn(p, out, spin, rate, m, repeat):
     new = out.iloc[:m][cols].to_numpy()
     dev = np.nanmax(np.abs(new / old[cols].to_numpy() - 1.0))
     print(f"  old RK4 burn: {m / best:10,.0f} missions/s  (first {m:,} rows, best of "
-          f"{min(repeat, 2)}); collocation is {rate / (m / best):6.1f}x faster; "
+          f"{min(repeat, 2)}); collocation is {rate / (m / best):6.1f}x faster "
+          f"({cpu_rate / (m / CPU_BEST[0]):.1f}x in CPU time); "
           f"max |new/old - 1| of L_ps, L_v0, L_tot, T_ps = {dev:.1e}")
 
 
@@ -208,14 +219,18 @@ def main(argv=None):
         dev = max_rel_dev(p, out, spin, min(n_acc, n), engine)
         target = TARGETS[spin] if engine == "matched" else TARGET_THRUST
         print(f"spin={spin!r}, engine={engine!r}")
+        cpu_rate = n / CPU_BEST[0]
         print(f"  vectorised : {rate:12,.0f} missions/s  (best {best:.3f} s, median {med:.3f} s "
               f"of {args.repeat}; {n_ok:,}/{n:,} ok)   target {target:.0e}: "
               f"{verdict(rate, target)}")
+        print(f"    in CPU time: {cpu_rate:12,.0f} missions/s (the process's time on its core, "
+              f"best of {args.repeat}): {verdict(cpu_rate, target)}")
         if engine == "constant_thrust":
-            old_burn(p, out, spin, rate, min(args.old_n, n), args.repeat)
+            old_burn(p, out, spin, rate, cpu_rate, min(args.old_n, n), args.repeat)
             best_m, _, _ = time_simulate(p, spin, args.repeat, "matched")
-            print(f"  matched engine, same rows and run: {n / best_m:12,.0f} missions/s; "
-                  f"constant_thrust runs at {best_m / best:.2f} of its speed")
+            print(f"  matched engine, same rows and run: {n / best_m:12,.0f} missions/s "
+                  f"({n / CPU_BEST[0]:,.0f} in CPU time); constant_thrust runs at "
+                  f"{best_m / best:.2f} of its speed ({CPU_BEST[0] * cpu_rate / n:.2f} in CPU time)")
         numpy_rate = None
         if kernels.available():
             kernels.USE_NUMBA = False    # the same call by the numpy code throughout

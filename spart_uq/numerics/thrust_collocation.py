@@ -271,7 +271,7 @@ def fixed_thrust_burn(V0, M0, T, m, P0, gs, F0, B, p, c, Delta, spin):
 
 
 def _writable(v):
-    """A contiguous writable array (numba types read-only arrays apart and would compile
-    the kernel again for each pattern; the state is written in place)."""
+    """``v`` as a contiguous writable array, a copy only where it is not one (numba types
+    read-only arrays apart and would compile the kernel again for each pattern)."""
     v = np.ascontiguousarray(v)
-    return v if v.flags.writeable and v.base is None else v.copy()
+    return v if v.flags.writeable else v.copy()
