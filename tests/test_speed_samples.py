@@ -91,3 +91,18 @@ def test_without_hard_links_the_files_are_copied(mc_run, tmp_path, monkeypatch):
     for part, chunk in zip(sorted((folder / "samples.parquet").iterdir()),
                            chunk_paths(folder, 4)):
         assert not os.path.samefile(part, chunk) and part.read_bytes() == chunk.read_bytes()
+
+
+def test_workers_are_released_before_the_analysis_and_a_next_run_starts_new_ones(tmp_path):
+    from joblib.externals.loky import reusable_executor
+
+    from spart_uq.runner.pools import end_workers
+    first = run_study(STUDY, out=tmp_path / "a", jobs=2, progress=False)
+    assert first.runs["base"].backend == "loky"
+    executor = reusable_executor._executor
+    assert executor is None or not any(p.is_alive() for p in executor._processes.values())
+    second = run_study(STUDY, out=tmp_path / "b", jobs=2, progress=False)
+    assert second.runs["base"].computed == [0, 1, 2, 3]
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / "samples.parquet"),
+                                  pd.read_parquet(tmp_path / "b" / "samples.parquet"))
+    end_workers()   # nothing left to end: no error

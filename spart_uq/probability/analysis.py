@@ -176,15 +176,19 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     if isinstance(group, bool) or not isinstance(group, numbers.Integral) or group < 1:
         raise ValueError(f"group: must be an int >= 1; got {group!r}")
     n_all, ok = v.size, np.isfinite(v)
-    if clusters is None:
-        labels = np.arange(n_all) // group
-    else:
+    clustered = group > 1 or clusters is not None
+    # labels only where they are used: at 10^7 independent values they were 160 MB
+    labels = None
+    if clusters is not None:
         labels = np.asarray(clusters)
         if labels.shape != v.shape or labels.dtype.kind not in "iu" or \
                 (labels.size and labels.min() < 0):
             raise ValueError(f"clusters: must be {v.shape} non-negative integers, one per value")
-    clustered = group > 1 or clusters is not None
-    labels, v = labels[ok], v[ok]
+    elif clustered:
+        labels = np.arange(n_all) // group
+    if not ok.all():   # no copy of 10^7 values where every run has one
+        v = v[ok]
+        labels = None if labels is None else labels[ok]
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])

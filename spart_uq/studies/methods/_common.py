@@ -10,6 +10,7 @@ import pandas as pd
 from ...probability import analysis
 from ...runner import ExecutionError, iter_chunks, read_chunks, run_chunks
 from ...runner.assemble import SamplesAssembler
+from ...runner.pools import end_workers
 from ..evaluate import Evaluator
 
 FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
@@ -55,14 +56,14 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
         run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source,
-                    columns)
+                    columns, last=k == len(study.variants) - 1)
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
 
 
 def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source=None,
-                columns=()):
+                columns=(), last=False):
     n_design = (design.shape[0] if design is not None else
                 source.n_rows if source is not None else study.settings["N"])
     ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
@@ -79,7 +80,9 @@ def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, s
                            on_chunk=assembler.ready, **opts)
         result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
         result.runs[name] = stats
-        t = time.perf_counter()
+    if last and stats.backend == "loky":
+        end_workers()   # the analysis's peak memory without the idle workers'
+    t = time.perf_counter()
     tables = analyse(study, folder, ev)
     result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
     t = time.perf_counter()
