@@ -8,11 +8,12 @@ import numbers
 
 import numpy as np
 import pandas as pd
-from SALib.analyze import morris as salib_morris
-from scipy import stats
 
-from . import sobol_analysis
 from .sampling import bootstrap_rng, unit_problem
+
+# SALib, scipy.stats and the Sobol' analyser are imported where they are used: the
+# command imports this module before its model runs, and their 0.1-0.2 GiB would
+# sit in its memory beside the workers' (docs/benchmarks.md).
 
 GAIN_BAND = (0.08, 0.10)  # the paper's claimed spin gain, 8-10 %
 #: Values up to which summary intervals are bootstrapped.  Beyond, the normal
@@ -51,6 +52,7 @@ def sobol_indices(names, Y, *, output, second_order, num_resamples, conf_level, 
             [sobol_indices(names, Yr, output=output, second_order=second_order,
                            num_resamples=1, conf_level=conf_level, seed=seed)
              for Yr in _replicate_blocks(Y, replicates)], conf_level)
+    from . import sobol_analysis
     res = sobol_analysis.analyze(unit_problem(names), np.asarray(Y, float),
                                  calc_second_order=second_order, num_resamples=num_resamples,
                                  conf_level=conf_level, seed=bootstrap_rng(seed, 1),
@@ -105,6 +107,7 @@ def _over_replicates(tables, conf_level):
     R = values.shape[0]
     out = tables[0].copy()
     out["value"] = values.mean(axis=0)
+    from scipy import stats
     half = stats.t.ppf(0.5 + conf_level / 2, R - 1) / np.sqrt(R)
     out["conf"] = half * values.std(axis=0, ddof=1)
     return out
@@ -125,6 +128,7 @@ def morris_indices(names, X_unit, Y, *, output, levels, num_resamples, conf_leve
         raise ValueError(f"output {output!r}: Y must hold one value per row of the design "
                          f"({np.shape(X_unit)[0]}); got shape {np.shape(Y)}")
     int_seed = int(bootstrap_rng(seed, 2).integers(1, 2**31 - 1))
+    from SALib.analyze import morris as salib_morris
     res = salib_morris.analyze(unit_problem(names), np.asarray(X_unit, float),
                                np.asarray(Y, float), num_resamples=num_resamples,
                                conf_level=conf_level, num_levels=levels, seed=int_seed)
@@ -192,6 +196,7 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
+    from scipy import stats
     z = stats.norm.ppf(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
     point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
