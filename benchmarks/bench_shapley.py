@@ -52,7 +52,9 @@ def run(text, out, jobs):
         f.write(text)
     t = time.perf_counter()
     res = run_study(f.name, out=out, jobs=jobs, fresh=True, progress=False)
-    return time.perf_counter() - t, res.tables["indices"]
+    wall = time.perf_counter() - t
+    print("  phases: " + ", ".join(f"{k} {v:.1f}" for k, v in res.timings.items()))
+    return wall, res.tables["indices"]
 
 
 def main():

@@ -3,6 +3,7 @@
 import itertools
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from spart_uq.probability.dependence import make_copula, pearson_to_spearman
@@ -153,3 +154,32 @@ def test_analyze_bad_input(kwargs, message):
 def test_design_bad_input():
     with pytest.raises(ValueError, match="n_inner: must be an integer >= 2"):
         ShapleyDesign(np.eye(2), 10, 1, 10, 0)
+
+
+def _table(values, conf, label=None):
+    df = pd.DataFrame({"output": "Y", "parameter": NAMES, "parameter_2": None, "index": "Sh",
+                       "value": values, "conf": conf})
+    return df if label is None else df.assign(label=label)
+
+
+def test_plot_shapley_bars_and_error_bars():
+    from spart_uq.studies.figures import plot_shapley
+    ax = plot_shapley(_table([0.2, 0.3, 0.5], [0.01, np.nan, 0.02]), "Y")
+    heights = sorted(p.get_height() for p in ax.containers[0])
+    np.testing.assert_allclose(heights, [0.2, 0.3, 0.5])
+    assert len(ax.lines) >= 2   # two error bars (NaN draws none) and the zero line
+    assert ax.get_title() == "Shapley effects of Y"
+    ax = plot_shapley(_table([0.2, 0.3, 0.5], [0.01] * 3), "Y",
+                      compare=_table([0.25, 0.25, 0.5], [0.01] * 3, label="independent"))
+    from matplotlib.container import BarContainer, ErrorbarContainer
+    kinds = [type(c) for c in ax.containers]
+    assert kinds.count(BarContainer) == 2 and kinds.count(ErrorbarContainer) == 6
+    assert ax.get_legend() is not None
+
+
+def test_plot_shapley_bad_input():
+    from spart_uq.studies.figures import plot_shapley
+    with pytest.raises(ValueError, match="no Sh rows for output 'Z'"):
+        plot_shapley(_table([0.2, 0.3, 0.5], [0.01] * 3), "Z")
+    with pytest.raises(TypeError, match="must be a pandas.DataFrame"):
+        plot_shapley([1, 2], "Y")

@@ -35,12 +35,26 @@ def run(study, result, opts):
 
 
 def analyse(study, folder, ev):
+    """indices (and rank_correlations), summary and status_counts of one variant.
+
+    The summary is of the N * inner independent draws of the variance block: a
+    plain sample of the inputs' joint law (over all the millions of runs, whose
+    inner draws share coordinates, its clustered intervals took 17 s of 24).
+    """
+    import pandas as pd
+
+    from ...probability import analysis
+    from ...runner import read_chunks
     from . import _common
-    # the inner draws of one outer point share its coordinates: consecutive groups
-    # of `inner` rows are the independent units of the summary (each row is a
-    # draw of the inputs' joint law)
-    return _common.analyse_variant(study, folder, ev, indices=indices,
-                                   group=study.settings["inner"])
+    s = study.settings
+    data = read_chunks(folder, ev.n_chunks, columns=list(study.outputs), verify=False)
+    out = indices(study, data)
+    n_total = design(study).n_total
+    out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy()[:n_total], output=o,
+                                                   conf_level=s["conf_level"], seed=study.seed)
+                                for o in study.outputs], ignore_index=True)
+    out["status_counts"] = _common.status_counts(folder, ev.n_chunks)
+    return out
 
 
 def indices(study, data):
@@ -82,7 +96,7 @@ def report(result):
     figures = [figure(result.out_dir, f"shapley_{o}.png", f"Shapley effects of {o} with their "
                       f"{s['conf_level']:.0%} bootstrap intervals; they sum to one.",
                       fg.plot_shapley, ind, o) for o in study.outputs]
-    runs = design(study).n_rows
+    runs, runs_total = design(study).n_rows, design(study).n_total
     text = (f"Each input's Shapley effect is its share of the output variance: the mean, over "
             f"every order of the {len(study.names)} inputs, of the variance explained when it "
             "joins the inputs before it. The shares sum to one and stay meaningful for "
@@ -101,8 +115,8 @@ def report(result):
                    [(f"Shapley effects of {o} (indices.csv).",
                      ind[ind.output == o][["parameter", "value", "conf"]])
                     for o in study.outputs]),
-           Section("Summary statistics", "Over every run: each is a draw of the inputs' joint "
-                   "law; the inner draws of an outer point are one independent unit.",
+           Section("Summary statistics", f"Over the {runs_total:,} independent draws of the "
+                   "variance block, a sample of the inputs' joint law.",
                    tables=[("summary.csv", summary_table(tables["summary"]))])]
     out += rank_sections(result)
     out.append(Section("Run status", tables=[("Runs by status.", tables["status_counts"])]))
