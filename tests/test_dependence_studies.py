@@ -251,3 +251,45 @@ def test_bad_dependence_one_line_exit_2_nothing_written(tmp_path, method, sectio
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and message in proc.stderr
     assert not out.exists()
+
+
+def reliability_study(method, dependence, form="true"):
+    return textwrap.dedent(f"""
+        [study]
+        name = "rel_dep"
+        method = "reliability"
+        seed = 8
+        outputs = ["L_tot", "short"]
+        [scenario]
+        row = 2
+        [events.short]
+        output = "L_tot"
+        max = 125.0
+        [reliability]
+        event = "short"
+        method = "{method}"
+        target_cov = 0.1
+        max_runs = 200000
+        form = {form}
+        subset_n = 2000
+        """) + SOIL.format(g="") + (f"[dependence]\n{dependence}\n" if dependence else "")
+
+
+def test_reliability_with_dependence_mc_form_and_subset_agree(tmp_path):
+    # Positive rank correlation of F0 and B makes a weak soil in both terms, and so a
+    # short penetration, more likely: P_f rises; FORM (through the copula's Nataf
+    # transform) and subset simulation see the same rise.
+    dep = 'spearman = { "F0,B" = 0.7 }'
+    runs = {}
+    for tag, method, d in [("mc", "mc", dep), ("subset", "subset", dep), ("indep", "mc", "")]:
+        res = run_study(write(tmp_path, reliability_study(method, d), f"{tag}.toml"),
+                        out=tmp_path / tag, jobs=1, progress=False)
+        runs[tag] = res.tables["reliability"].set_index("method")
+    mc, sub, ind = runs["mc"].loc["mc"], runs["subset"].loc["subset"], runs["indep"].loc["mc"]
+    assert mc.p_f > 1.5 * ind.p_f and mc.low > ind.high
+    assert sub.low < mc.high and mc.low < sub.high          # two estimators, one P_f
+    form_dep, form_ind = runs["mc"].loc["form"], runs["indep"].loc["form"]
+    assert form_dep.beta < form_ind.beta                    # FORM sees the rise too
+    assert 0.5 < form_dep.p_f / mc.p_f < 2.0
+    point = pd.read_csv(tmp_path / "mc" / "design_point.csv").set_index("parameter")
+    assert 22000 <= point.loc["F0", "x_star"] <= 33000 and 8.87 <= point.loc["B", "x_star"] <= 13.3

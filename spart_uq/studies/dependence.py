@@ -25,7 +25,7 @@ import numpy as np
 #: 'within groups' (sobol: group indices stay valid only when the groups are
 #: independent of each other).
 DEPENDENCE = {"montecarlo": "any", "shapley": "any", "sobol": "within groups",
-              "reliability": "monte carlo"}
+              "reliability": "any"}
 #: Why the other methods refuse [dependence].
 REFUSED = {
     "morris": "elementary effects move one input at a time on a grid of independent levels, "
@@ -80,8 +80,6 @@ def parse(raw, study):
                          matrix_names=dep.get("names"))
     if DEPENDENCE[study.method] == "within groups":
         _within_groups(copula, groups, "spearman" in dep)
-    if DEPENDENCE[study.method] == "monte carlo":
-        _monte_carlo_only(raw.get(study.method, {}))
     return {"dependence": copula, "groups": groups}
 
 
@@ -118,13 +116,32 @@ def _within_groups(copula, groups, pairs_form):
                 '"shapley"')
 
 
-def _monte_carlo_only(section):
-    """A reliability study samples dependent inputs by Monte Carlo; FORM and subset
-    simulation work in a space of independent normals, which this copula does not map."""
-    if section.get("method", "mc") != "mc" or section.get("form", True):
-        raise ValueError("dependence: a reliability study with dependent inputs needs "
-                         "reliability.method = \"mc\" and reliability.form = false (FORM and "
-                         "subset simulation here assume independent inputs)")
+def nataf(g, dists, copula):
+    """A limit state under the copula as one of independent standard normals u.
+
+    The Nataf transform of a Gaussian copula: z = L u has the copula's normal
+    scores, and x_j = F_j^-1(Phi(z_j)).  Returns ``(g_u, std)``: FORM and subset
+    simulation map their u through ``std`` (standard normals, so x = u up to
+    rounding) and ``g_u`` applies the transform and ``g``.
+    """
+    from ..probability.distributions import Distribution
+    from ..probability.form import to_physical
+    L = copula.chol
+
+    def g_u(U):
+        return g(to_physical(np.atleast_2d(U) @ L.T, dists))
+    return g_u, [Distribution("normal", (0.0, 1.0))] * len(dists)
+
+
+def nataf_point(res, dists, copula):
+    """A FORM result of :func:`nataf` with its design point in physical units.
+
+    beta, p_f, u_star and alpha stay in the independent normals u (alpha^2 is then
+    the importance of u_j, which mixes the correlated inputs)."""
+    from dataclasses import replace
+
+    from ..probability.form import to_physical
+    return replace(res, x_star=to_physical((res.u_star @ copula.chol.T)[None, :], dists)[0])
 
 
 def factors(study):

@@ -147,8 +147,13 @@ def _form(study, ev, event):
     ~1e-3 m/u against gradients of metres per u) and the iteration stops at steps
     below 1e-3 in u, a precision of beta far beyond what the priors justify."""
     from ...probability.form import form
-    return form(_limit_state(ev, event, study.names), ev.dists, names=study.names,
-                tol=1e-3, h=0.05, method=study.settings["form_method"])
+    g, dists = _limit_state(ev, event, study.names), ev.dists
+    if study.dependence is not None:   # [dependence]: FORM in the copula's independent normals
+        from ..dependence import nataf, nataf_point
+        g, dists = nataf(g, ev.dists, study.dependence)
+    res = form(g, dists, names=study.names, tol=1e-3, h=0.05,
+               method=study.settings["form_method"])
+    return res if study.dependence is None else nataf_point(res, ev.dists, study.dependence)
 
 
 def _form_row(res):
@@ -166,8 +171,9 @@ def _subset(study, ev, event):
     s = study.settings
     g = _limit_state(ev, event, study.names)
     seed = np.random.SeedSequence(study.seed, spawn_key=(_SUBSET_KEY,))
-    res = subset_simulation(lambda U: g(to_physical(U, ev.dists)), len(study.names),
-                            seed=seed, n_per_level=s["subset_n"])
+    L = None if study.dependence is None else study.dependence.chol   # z = L u: the copula
+    res = subset_simulation(lambda U: g(to_physical(U if L is None else U @ L.T, ev.dists)),
+                            len(study.names), seed=seed, n_per_level=s["subset_n"])
     # an interval from the c.o.v., lognormal so that it stays positive
     z = float(stats.norm.ppf(0.5 + s["conf_level"] / 2))
     width = np.sqrt(np.log1p(res.cov**2)) if np.isfinite(res.cov) else np.inf
