@@ -87,8 +87,8 @@ def main():
         indep_text = text[:text.index("[dependence]")]
         wall_i, ind = run(indep_text, tmp / "independent", args.jobs)
         print(f"study, independent inputs: {wall_i:.1f} s")
-        table = table.join(ind.pivot(index="parameter", columns="output", values="value"),
-                           rsuffix=" (indep.)")
+        indep = ind.pivot(index="parameter", columns="output", values="value")
+        table = table.join(indep.rename(columns=lambda c: f"{c} (indep.)"))
     order = list(study.names)
     print("\nShapley effects (value +- half-width printed above):")
     print(table.loc[order].round(4).to_string())
