@@ -96,6 +96,9 @@ def test_given_data_indices_in_indices_csv(tmp_path):
     assert v["S1_RBD", "F0"] + v["S1_RBD", "B"] > 1.2   # dependence: shares overlap
     np.testing.assert_allclose(v["delta"].to_numpy(), GOLDEN_DELTA, atol=1e-10)
     assert res.runs["base"].n_chunks == 1   # no model run beyond the study's own
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "Given-data sensitivity indices" in report
+    assert "By Borgonovo's delta (given data, the first 600 runs), L_tot depends most on" in report
 
 
 GOLDEN_DELTA = [0.4404805162484526, 0.5617102481934425, 0.0686366363487999]

@@ -78,3 +78,20 @@ def rank_sections(result):
                     "points correlated by Cholesky; the marginals are those of [inputs]).",
                     tables=[("Target and realised rank correlations of the sampled inputs "
                              "(rank_correlations.csv).", result.tables["rank_correlations"])])]
+
+
+def findings(result):
+    """One sentence per output: the inputs with the largest Borgonovo delta."""
+    from . import findings as fd
+    ind = result.tables.get("indices")
+    if ind is None or not (ind["index"] == "delta").any():
+        return []
+    out = []
+    for o in result.study.outputs:
+        w = ind[(ind.output == o) & (ind["index"] == "delta")].set_index("parameter")["value"]
+        top = fd.pick_drivers(w.astype(float))
+        if top:
+            out.append(f"By Borgonovo's delta (given data, the first "
+                       f"{result.study.settings['given_data_rows']:,} runs), {o} depends most "
+                       f"on {fd.names(top)} ({fd.names(f'{w[p]:.2f}' for p in top)}).")
+    return out

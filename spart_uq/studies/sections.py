@@ -122,8 +122,10 @@ def morris_findings(result):
 
 
 def montecarlo_findings(result):
-    """Per output its distribution and the inputs it follows most (rank correlation)."""
-    return fd.uq(result.study, result.tables, result.sample)
+    """Per output its distribution and the inputs it follows most (rank correlation),
+    and by the given-data delta where it was computed."""
+    from .given_data import findings
+    return fd.uq(result.study, result.tables, result.sample) + findings(result)
 
 
 def _sampling_report(result, indices):
