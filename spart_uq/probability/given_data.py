@@ -53,7 +53,7 @@ def _salib_side_effects():
     """Restore the global NumPy random state and warning filters after a SALib call."""
     state = np.random.get_state()
     try:   # delta also prints notices from inside the computation
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        with warnings.catch_warnings(record=True), contextlib.redirect_stdout(io.StringIO()):
             warnings.simplefilter("ignore")
             yield
     finally:
