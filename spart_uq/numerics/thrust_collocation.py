@@ -1,4 +1,4 @@
-"""The fixed-thrust burn at a fixed spin rule by Radau IIA collocation, in closed-form time.
+"""The fixed-thrust burn at a fixed spin rule by Radau IIA collocation in time.
 
 Where the spin rule fixes the drag law for the whole burn (spin 'none',
 'constant', Routh's with the default I, or dynamic spin stopped before
@@ -14,12 +14,13 @@ as the mass falls: a stiff problem whose solution is smooth.  It is solved by
 the 3-stage Radau IIA method (order 5, L-stable, stiffly accurate) with two
 Newton iterations per step, on a mesh that grows with the decay of the start
 transient (:func:`burn_mesh`), and the depth by the method's own quadrature.
-Each row takes 8 to 25 steps (about 15 on the benchmark's rows) where RK4 in
-time needed 64 to 4096.
+Each row takes 4 to 18 steps (14-15 on the benchmark's rows) where RK4 in
+time needed 64 to 4096 (docs/thrust.md).
 
 :func:`radau_step` is written with arithmetic alone, so that the same source
-runs on numpy arrays and, compiled by numba, per row (:data:`RADAU_KERNEL`
-in :func:`fixed_thrust_burn`): the numbers are the same bit for bit.
+runs on numpy arrays and, compiled by numba, row by row (:func:`_kernel`, used
+by :func:`fixed_thrust_burn` where :func:`.kernels.available`): the numbers
+are the same bit for bit.
 """
 from __future__ import annotations
 
@@ -37,8 +38,10 @@ except ImportError:   # pragma: no cover - numba is a dependency
 # (Hairer & Wanner, Solving ODEs II, Table IV.5.6); the weights are A's last row.
 _R6 = math.sqrt(6.0)
 C1, C2 = (4.0 - _R6) / 10.0, (4.0 + _R6) / 10.0
-A11, A12, A13 = (88.0 - 7.0 * _R6) / 360.0, (296.0 - 169.0 * _R6) / 1800.0, (-2.0 + 3.0 * _R6) / 225.0
-A21, A22, A23 = (296.0 + 169.0 * _R6) / 1800.0, (88.0 + 7.0 * _R6) / 360.0, (-2.0 - 3.0 * _R6) / 225.0
+A11, A12 = (88.0 - 7.0 * _R6) / 360.0, (296.0 - 169.0 * _R6) / 1800.0
+A13 = (-2.0 + 3.0 * _R6) / 225.0
+A21, A22 = (296.0 + 169.0 * _R6) / 1800.0, (88.0 + 7.0 * _R6) / 360.0
+A23 = (-2.0 - 3.0 * _R6) / 225.0
 A31, A32, A33 = (16.0 - _R6) / 36.0, (16.0 + _R6) / 36.0, 1.0 / 9.0
 
 #: The mesh, in units of the relaxation time tau: step k of the start transient
