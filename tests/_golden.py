@@ -37,57 +37,66 @@ def _rows(a):
     return np.asarray(a, float).tolist()
 
 
-def stream_values():
-    """The first values of every random stream, as plain JSON data.
-
-    One entry per stream: the samplers' designs (their first rows, the second
-    replicate's, both sides of a Monte Carlo block boundary), the integer
-    seeds handed to SALib and scipy, and the bootstrap streams of the
-    analysers, both as raw draws and as the intervals they produce.
-    """
-    s = sampling
-    block = s.MC_BLOCK
-    out = {
-        "child_seed_state": {str(k): [int(x) for x in s.child_seed(SEED, *k).generate_state(4)]
-                             for k in [(0,), (1,), (2,), (3,), (3, 0), (3, 1), (4, 1)]},
-        "int_seed": {str(k): s._int_seed(SEED, *k) for k in [(0,), (0, 1), (1,)]},
-        "sobol_design": _rows(s.sobol_design(NAMES, 16, second_order=True, seed=SEED)[:10]),
-        "sobol_design_first_order": _rows(
-            s.sobol_design(NAMES, 16, second_order=False, seed=SEED)[:7]),
-        "sobol_design_replicate_2": _rows(
-            s.sobol_design(NAMES, 16, second_order=True, seed=SEED, replicates=2)[128:136]),
-        "morris_design": _rows(s.morris_design(NAMES, 4, levels=4, seed=SEED)[:8]),
-        "lhs_design": _rows(s.lhs_design(3, 8, seed=SEED)),
-        "random_rows_first": _rows(s.random_rows(3, 0, 4, seed=SEED)),
-        "random_rows_across_block": _rows(s.random_rows(3, block - 2, block + 2, seed=SEED)),
-        "random_rows_block_3": _rows(s.random_rows(3, 3 * block, 3 * block + 2, seed=SEED)),
-        "bootstrap_rng": {str(k): _rows(s.bootstrap_rng(SEED, *k).random(3))
-                          for k in [(1,), (2,), (3, 50)]},
-    }
-    out.update(analyser_streams())
-    return out
-
-
 def _toy_output(X):
     """A smooth test function of unit points with interactions, no randomness."""
     return X[:, 0] + 2.0 * X[:, 1] ** 2 + X[:, 0] * X[:, 2]
 
 
-def analyser_streams():
-    """The analysers' bootstrap draws, seen through their intervals."""
+def _sobol_conf():
     X = sampling.sobol_design(NAMES, 32, second_order=True, seed=SEED)
-    sob = analysis.sobol_indices(NAMES, _toy_output(X), output="Y", second_order=True,
-                                 num_resamples=50, conf_level=0.95, seed=SEED)
+    return _rows(analysis.sobol_indices(NAMES, _toy_output(X), output="Y", second_order=True,
+                                        num_resamples=50, conf_level=0.95, seed=SEED)["conf"])
+
+
+def _morris_conf():
     Xm = sampling.morris_design(NAMES, 10, levels=4, seed=SEED)
     mor = analysis.morris_indices(NAMES, Xm, _toy_output(Xm), output="Y", levels=4,
                                   num_resamples=50, conf_level=0.95, seed=SEED)
+    return _rows(mor.loc[mor["index"] == "mu_star", "conf"])
+
+
+def _summary_bootstrap():
     v = _toy_output(sampling.random_rows(3, 0, 300, seed=SEED))
     summ = analysis.summarize(v, output="Y", num_resamples=50, seed=SEED)
-    return {
-        "sobol_indices_conf": _rows(sob["conf"]),
-        "morris_mu_star_conf": _rows(mor.loc[mor["index"] == "mu_star", "conf"]),
-        "summarize_bootstrap": _rows(summ[["low", "high"]].to_numpy()[2:]),
-    }
+    return _rows(summ[["low", "high"]].to_numpy()[2:])
+
+
+_B = sampling.MC_BLOCK
+#: stream name -> how to draw its first values (plain JSON data).  One entry per
+#: stream: the samplers' designs (their first rows, the second replicate's, both
+#: sides of a Monte Carlo block boundary), the integer seeds handed to SALib and
+#: scipy, and the bootstrap streams, as raw draws and as the analysers' intervals.
+#: Each is computed inside its own test, so that mutation testing (which runs the
+#: tests that call a function) sees which test guards which stream.
+STREAMS = {
+    "child_seed_state": lambda: {
+        str(k): [int(x) for x in sampling.child_seed(SEED, *k).generate_state(4)]
+        for k in [(0,), (1,), (2,), (3,), (3, 0), (3, 1), (4, 1)]},
+    "int_seed": lambda: {str(k): sampling._int_seed(SEED, *k) for k in [(0,), (0, 1), (1,)]},
+    "sobol_design": lambda: _rows(
+        sampling.sobol_design(NAMES, 16, second_order=True, seed=SEED)[:10]),
+    "sobol_design_first_order": lambda: _rows(
+        sampling.sobol_design(NAMES, 16, second_order=False, seed=SEED)[:7]),
+    "sobol_design_replicate_2": lambda: _rows(
+        sampling.sobol_design(NAMES, 16, second_order=True, seed=SEED, replicates=2)[128:136]),
+    "morris_design": lambda: _rows(sampling.morris_design(NAMES, 4, levels=4, seed=SEED)[:8]),
+    "morris_design_6_levels": lambda: _rows(
+        sampling.morris_design(NAMES, 4, levels=6, seed=SEED)[:8]),
+    "lhs_design": lambda: _rows(sampling.lhs_design(3, 8, seed=SEED)),
+    "random_rows_first": lambda: _rows(sampling.random_rows(3, 0, 4, seed=SEED)),
+    "random_rows_across_block": lambda: _rows(sampling.random_rows(3, _B - 2, _B + 2, seed=SEED)),
+    "random_rows_block_3": lambda: _rows(sampling.random_rows(3, 3 * _B, 3 * _B + 2, seed=SEED)),
+    "bootstrap_rng": lambda: {str(k): _rows(sampling.bootstrap_rng(SEED, *k).random(3))
+                              for k in [(1,), (2,), (3, 50)]},
+    "sobol_indices_conf": _sobol_conf,
+    "morris_mu_star_conf": _morris_conf,
+    "summarize_bootstrap": _summary_bootstrap,
+}
+
+
+def stream_values():
+    """{stream name: its first values} of every stream of :data:`STREAMS`."""
+    return {name: make() for name, make in STREAMS.items()}
 
 
 def run_golden(method, out):

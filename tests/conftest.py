@@ -1,10 +1,9 @@
 """Shared fixtures and markers of the test suite (docs/testing.md).
 
 The ``slow`` marker: a test that runs a study, a subprocess or a long
-computation (over about a second alone on the project's 2-core machine).
-The files and tests listed in :data:`SLOW` are marked here, at collection,
-so their own files need no decorator; a test may also mark itself with
-``@pytest.mark.slow``.  ``pytest -m "not slow"`` is then the edit-test loop
+computation.  Every test is marked here, at collection, except those of the
+quick files of :data:`QUICK`; a test of a quick file may also mark itself
+with ``@pytest.mark.slow``.  ``pytest -m "not slow"`` is then the edit-test loop
 (under a minute); the full suite, ``pytest -n auto --cov``, stays the
 README's and CI's command.
 
@@ -27,25 +26,27 @@ REPO = TESTS.parent
 #: that takes 5 s alone has taken over 120 s.
 CLI_TIMEOUT_S = 600
 
-#: file -> test function names marked slow ("*": the whole file).  Measured with
-#: ``pytest -n 2 --durations=0`` (docs/testing.md): each over about 1 s.
-SLOW = {
-    "test_accuracy.py": "*",
-    "test_batch.py": "*",
-    "test_golden.py": (),   # its slow tests mark themselves
-    "test_figures.py": "*",
-    "test_studies.py": "*",
-    "test_runner.py": "*",
-    "test_cli.py": {"test_run_prints_the_report_path", "test_console_script_check_ok",
-                    "test_check_ok", "test_check_error", "test_command_line_starts_light"},
+#: The quick files: file -> names of its tests that are slow all the same.  Every
+#: test of a file not listed here is slow: a new test file joins the quick loop
+#: by its entry here.  Chosen from mutmut's per-test timings (docs/testing.md).
+QUICK = {
+    "test_model.py": (),
+    "test_model_pins.py": (),
+    "test_closed_form.py": (),
+    "test_probability_pins.py": (),
+    "test_gauss_tables.py": (),
+    "test_golden.py": (),   # its slow tests (they run studies) mark themselves
     "test_validation_rules.py": {"test_rule_CLI_EXIT_2", "test_rule_TRIAL_RUN"},
+    "test_summary.py": {"test_grouped_intervals_cover_where_the_runs_of_a_group_are_alike"},
+    "test_gain.py": {"test_gain_is_pairwise_ratio_against_the_twin",
+                     "test_gas_inputs_alone_give_one_row_each"},
 }
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        names = SLOW.get(item.path.name, ())
-        if names == "*" or getattr(item, "originalname", item.name) in names:
+        slow_here = QUICK.get(item.path.name)
+        if slow_here is None or getattr(item, "originalname", item.name) in slow_here:
             item.add_marker(pytest.mark.slow)
 
 

@@ -32,19 +32,15 @@ REGENERATE = "a deliberate change: python tests/golden/regenerate.py, see tests/
 
 # -- random streams ------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def fresh_streams():
-    return json.loads(json.dumps(_golden.stream_values()))  # the JSON view, as stored
-
-
-def test_every_stream_is_stored(fresh_streams):
-    assert sorted(fresh_streams) == sorted(STORED_STREAMS), REGENERATE
+def test_every_stream_is_stored():
+    assert sorted(_golden.STREAMS) == sorted(STORED_STREAMS), REGENERATE
 
 
 @pytest.mark.parametrize("name", sorted(STORED_STREAMS))
-def test_stream_first_values_are_the_stored_ones(fresh_streams, name):
+def test_stream_first_values_are_the_stored_ones(name):
     """Exact: a stream that moves by one draw, or a seed that is not used, fails."""
-    assert fresh_streams[name] == STORED_STREAMS[name], f"{name} moved; {REGENERATE}"
+    fresh = json.loads(json.dumps(_golden.STREAMS[name]()))   # the JSON view, as stored
+    assert fresh == STORED_STREAMS[name], f"{name} moved; {REGENERATE}"
 
 
 # -- one small study of each method ----------------------------------------------

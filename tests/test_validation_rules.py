@@ -232,10 +232,11 @@ def test_simulate_rule(rule):
 
 
 def _lists_cut(msg):
-    """The message with its lists of allowed names cut out: the methods, sections and
-    keys grow as methods are registered (studies/methods/), which is not a change
-    of the rule's message."""
-    return re.sub(r"(allowed: |must be one of )[^;]*", r"\1...", msg)
+    """The message with the lists that grow as methods are registered
+    (studies/methods/) cut out: the sections, a section's keys and the methods.
+    Every other list (distributions, inputs, spin laws...) is compared."""
+    msg = re.sub(r"(unknown (?:section|key); allowed: )[^;]*", r"\1...", msg)
+    return re.sub(r"(study\.method: must be one of )[^;]*", r"\1...", msg)
 
 
 def messages():
