@@ -102,8 +102,8 @@ def verdicts(work):
     return out
 
 
-def run_target(target, max_children, keep):
-    work = SCRATCH / target
+def run_target(target, max_children, keep, scratch=SCRATCH):
+    work = scratch / target
     prepare(target, work)
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
@@ -129,6 +129,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("targets", nargs="*", help=f"targets (default: all): {', '.join(TARGETS)}")
     p.add_argument("--max-children", type=int, default=2, help="parallel mutant runs")
+    p.add_argument("--scratch", type=Path, default=SCRATCH,
+                   help=f"folder of the scratch copies (default {SCRATCH})")
     p.add_argument("--keep", action="store_true",
                    help=f"keep {SCRATCH}/<target>/mutants, to inspect with `mutmut show NAME`")
     args = p.parse_args(argv)
@@ -137,7 +139,7 @@ def main(argv=None):
         p.error(f"unknown target(s) {unknown}; allowed: {', '.join(TARGETS)}")
     total = [0, 0]
     for target in args.targets or list(TARGETS):
-        k, s = run_target(target, args.max_children, args.keep)
+        k, s = run_target(target, args.max_children, args.keep, args.scratch)
         total[0] += k
         total[1] += s
     if sum(total):
