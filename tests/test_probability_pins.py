@@ -198,3 +198,29 @@ def test_convergence_rows_are_the_indices_of_prefixes():
                                       full["value"].to_numpy())
     assert sorted(set(analysis.sobol_convergence(names, Y, n_base=64, steps=4, **kw).N)) == \
         [16, 32, 64]   # N/8 = 8 base points is too few, and left out
+
+
+# -- spin_gain: the twin is the same SPART, with the options it shares ------------------
+
+def test_the_twin_takes_the_row_s_inputs_and_the_shared_options():
+    from spart_uq import simulate
+    from spart_uq.probability.gain import spin_gain
+    row = {"F0": 30000.0, "B": 9.5, "M0": 500.0, "M_ch": 20.0, "V_ent": 300.0, "I_sp": 2500.0}
+    g = spin_gain(row, spinup_speed_loss=0.1, gravity=False)
+    twin = simulate({**row, "omega0": 0.0, "k_rot": 0.0, "V_ent": 300.0 / 0.9}, spin="none",
+                    gravity=False)
+    assert g["L_twin"].iloc[0] == twin["L_tot"].iloc[0]
+    assert g["L_spin"].iloc[0] == simulate(row, gravity=False)["L_tot"].iloc[0]
+    lossy = spin_gain({**row, "nu": 0.6}, thrust_loss=True)
+    ratio = (1.0 + 1.25 / 0.25 * 0.125**2) ** (1.0 / 0.4)
+    assert lossy["L_spin"].iloc[0] == simulate({**row, "I_sp": 2500.0 / ratio})["L_tot"].iloc[0]
+
+
+def test_spin_gain_options_and_inputs_are_named():
+    from spart_uq.probability.gain import spin_gain
+    with pytest.raises(ValueError, match="option 'spinup_speed_loss' must be a number in"):
+        spin_gain({}, spinup_speed_loss=True)
+    with pytest.raises(TypeError, match="'inputs' must be a mapping or a pandas.DataFrame; got list"):
+        spin_gain([280.0])
+    with pytest.raises(TypeError, match="'nu'"):
+        spin_gain({"nu": "0.6"}, thrust_loss=True)
