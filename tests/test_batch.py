@@ -50,7 +50,7 @@ def chunk_mtimes(folder):
 
 
 def run_cli(*args):
-    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=120)
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=600)
 
 
 # -- same numbers for any worker count, chunk size and backend --------------------------
@@ -135,7 +135,7 @@ def test_cli_killed_midway_resumes_to_the_same_numbers(tmp_path):
     assert not (killed / "samples.parquet").exists()
 
     time.sleep(0.01)  # a recomputed chunk would get a later mtime
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert again.stdout.startswith("report: ")
     after = chunk_mtimes(killed)

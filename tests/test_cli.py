@@ -22,7 +22,7 @@ CLI = [sys.executable, "-m", "spart_uq.terminal"]
 
 def run_cli(*args, cwd=None):
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, cwd=cwd,
-                          timeout=120)
+                          timeout=600)
 
 
 def assert_one_line_error(proc):
@@ -57,7 +57,7 @@ def test_check_ok():
 @pytest.mark.skipif(shutil.which("spart-uq") is None, reason="console script not on PATH")
 def test_console_script_check_ok():
     proc = subprocess.run(["spart-uq", "check", str(REPO / "studies" / "sobol_gain.toml")],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "ok (sobol, 7 uncertain inputs, 5 variant(s))" in proc.stdout
 

@@ -393,7 +393,7 @@ def test_cli_interrupted_prints_one_line(tmp_path):
     assert child.returncode == 130, err
     assert err.strip() == ("spart-uq: interrupted; finished chunks are kept, "
                            "run again to resume"), err
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
 
 

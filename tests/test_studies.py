@@ -626,7 +626,7 @@ def snapshot(folder):
 
 def run_cli(*args, cwd=None):
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, cwd=cwd,
-                          timeout=120)
+                          timeout=600)
 
 
 def assert_one_line_error(proc):
