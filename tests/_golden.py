@@ -79,6 +79,8 @@ STREAMS = {
         sampling.sobol_design(NAMES, 16, second_order=False, seed=SEED)[:7]),
     "sobol_design_replicate_2": lambda: _rows(
         sampling.sobol_design(NAMES, 16, second_order=True, seed=SEED, replicates=2)[128:136]),
+    "sobol_design_groups": lambda: _rows(
+        sampling.sobol_design(NAMES, 16, second_order=True, seed=SEED, groups=("g", "g", "h"))[:7]),
     "morris_design": lambda: _rows(sampling.morris_design(NAMES, 4, levels=4, seed=SEED)[:8]),
     "morris_design_6_levels": lambda: _rows(
         sampling.morris_design(NAMES, 4, levels=6, seed=SEED)[:8]),
