@@ -469,7 +469,20 @@ def test_shipped_study_files_are_valid():
     mine = ("ishigami_sobol", "ishigami_morris", "spart_mc_batch", "spart_sobol_batch",
             "spart_mc_resume", "spart_mc_nostop")
     for path in [*(REPO / "studies").glob("*.toml"), *(STUDIES / f"{n}.toml" for n in mine)]:
+        if _needs_a_posterior_not_yet_computed(path):
+            # a study fed by a calibration's posterior is valid once that has run;
+            # before, it is refused by name and nothing else is wrong with it
+            with pytest.raises(StudyError, match=r"posterior\.file: .* does not exist "
+                                                 r"\(run the calibration first\)"):
+                load_study(path)
+            continue
         load_study(path)
+
+
+def _needs_a_posterior_not_yet_computed(path):
+    import tomllib
+    post = tomllib.loads(path.read_text(encoding="utf-8")).get("posterior")
+    return post is not None and not (path.parent / post["file"]).exists()
 
 
 def test_mc_gain_draws_the_flagship_base_variant_s_inputs():
