@@ -14,8 +14,8 @@ Each row is computed in registers in one pass, where numpy makes a pass over the
 block's work arrays for every operation; LLVM vectorises the loop over rows.
 With both, the matched mission is 1.3-1.4x faster with constant spin and
 about 2x with dynamic spin (benchmarks/bench_simulate.py prints the figures).
-Without numba (not importable, or :data:`USE_NUMBA` set False) the numpy code
-runs.
+Without numba (not importable, ``SPART_UQ_NO_NUMBA=1`` in the environment, or
+:func:`disable`) the numpy code runs.
 
 The kernels are compiled on first use (about 2 s on the 2-core machine) and
 cached on disk by numba where it finds a writable place; a later process loads
@@ -23,35 +23,57 @@ them in a fraction of that, after numba's import (about 0.4 s).
 """
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 
 from .integrate import RationalAntiderivative
 from .rows import State, where_rows
 from .spin_down import SPIN_TIERS, spin_down, spin_down_tier
 
+#: The environment variable that turns the kernels off, here and in every worker
+#: process (they inherit the environment; a module attribute set in the parent
+#: does not reach a loky or dask worker): ``SPART_UQ_NO_NUMBA=1``.
+NO_NUMBA_ENV = "SPART_UQ_NO_NUMBA"
+
 #: Use the numba kernels where numba imports; False forces the numpy code
-#: (the numbers are the same either way).
-USE_NUMBA = True
+#: (the numbers are the same either way).  Read from :data:`NO_NUMBA_ENV` at import.
+USE_NUMBA = os.environ.get(NO_NUMBA_ENV, "").strip().lower() in ("", "0", "false", "no")
 
 _compiled = {}
 _missing = []
+# The first use imports numba and builds the dispatchers.  Threads that arrive
+# together (a dask worker's threads, a thread pool over chunks) would each import
+# numba while another is half-way through it -- an ImportError of a partially
+# initialised module, taken here for "numba is missing" for the rest of the
+# process -- and each build its own dispatchers, compiled twice.  The lock makes
+# the first use one event; numba serialises the compilations on first call.
+_lock = threading.Lock()
 
 
 def _kernels():
     """{name: compiled kernel}, compiled (or loaded from numba's cache) on first call;
-    None where numba is missing."""
+    None where numba is missing.  Safe to call from several threads at once: the
+    first compiles, the others wait and get the same dict."""
     if _missing:
         return None
-    if not _compiled:
-        try:
-            import numba
-        except ImportError:
-            _missing.append(True)
+    if _compiled:
+        return _compiled
+    with _lock:
+        if _missing:
             return None
-        from . import _spin_kernels_generated as gen
-        names = ["entry_with_tier"] + [f"entry_tier{t}" for t in range(1, len(SPIN_TIERS))]
-        _compiled.update({name: _jit(numba, getattr(gen, name)) for name in names})
-        _compiled["fixed_spin_coast"] = _jit(numba, _fixed_spin_coast)
+        if not _compiled:
+            try:
+                import numba
+            except ImportError:
+                _missing.append(True)
+                return None
+            from . import _spin_kernels_generated as gen
+            names = ["entry_with_tier"] + [f"entry_tier{t}" for t in range(1, len(SPIN_TIERS))]
+            kernels = {name: _jit(numba, getattr(gen, name)) for name in names}
+            kernels["fixed_spin_coast"] = _jit(numba, _fixed_spin_coast)
+            _compiled.update(kernels)       # published whole: readers see all or none
     return _compiled
 
 
@@ -62,6 +84,19 @@ def _jit(numba, fn):
         return numba.njit(cache=True, **options)(fn)
     except RuntimeError:   # "cannot cache function ...: no locator available" (read-only)
         return numba.njit(**options)(fn)
+
+
+def disable():
+    """Run the numpy code from now on, here and in worker processes started later.
+
+    Sets :data:`USE_NUMBA` False and ``SPART_UQ_NO_NUMBA=1`` in this process's
+    environment, which the workers that joblib or dask start afterwards
+    inherit.  (Workers already running keep their own setting: loky reuses its
+    workers between calls.)  The numbers are the same either way.
+    """
+    global USE_NUMBA
+    USE_NUMBA = False
+    os.environ[NO_NUMBA_ENV] = "1"
 
 
 def available():
