@@ -1,6 +1,6 @@
-"""The numba kernels (spart_uq/numerics/kernels.py) -- the entry spin-down, generated
-from the numpy code, and the fixed-spin coasting antiderivative -- give the numpy
-code's numbers bit for bit."""
+"""The numba kernels (spart_uq/numerics/kernels.py) -- the spin-down, one per-row
+definition run by numba or by numpy, and the fixed-spin coasting antiderivative --
+give the numpy path's numbers bit for bit."""
 import sys
 
 import numpy as np
@@ -73,26 +73,33 @@ def test_kernels_give_numpys_numbers_bit_for_bit(monkeypatch):
     assert not x[still].any()
 
 
-def test_kernel_times_and_every_tier_against_the_numpy_collocation():
-    # the kernels' own spin-down time (not used by the mission) and each tier's
-    # collocation on all spinning rows, against _spin_down of that tier
+def test_every_tier_by_numba_and_by_numpy_from_a_mid_coast_state(monkeypatch):
+    # each tier's collocation on all spinning rows, from a state that is not the
+    # entry (t, x > 0): the numba loop and numpy's run of the same per-row function
     P = rows(12, 20_000)
     P = P.take(P.omega0 > 0)
     n = P.F0.shape[0]
-    cols = kernels._columns(P)
-    compiled = kernels._kernels()
-    st0 = State(P.V_ent, np.zeros(n), np.zeros(n), P.omega0)
-    for k, (nodes, sweeps, *_) in enumerate(SPIN_TIERS):
-        out = [np.empty(n) for _ in range(3)]
+    rng = np.random.default_rng(4)
+    st0 = State(P.V_ent * 0.8, rng.uniform(0, 2, n), rng.uniform(0, 9, n), P.omega0 * 0.6)
+    for k in range(len(SPIN_TIERS)):
         with np.errstate(all="ignore"):
-            if k == 0:
-                compiled["entry_with_tier"](*cols, kernels._column(P.V_opt, P.F0.shape),
-                                           np.empty(n, np.int8), *out)
-            else:
-                compiled[f"entry_tier{k}"](*cols, *out)
-            ref = _spin_down(P, P.M0, st0, nodes, sweeps)
-        for got, want in zip(out, ref):
+            fast = kernels.spin_collocation(k, P, P.M0, st0)
+            monkeypatch.setattr(kernels, "USE_NUMBA", False)
+            slow = kernels.spin_collocation(k, P, P.M0, st0)
+        monkeypatch.setattr(kernels, "USE_NUMBA", True)
+        for got, want in zip(fast, slow):
             np.testing.assert_array_equal(got, want)
+
+
+class numpy_only:
+    """Within the block, the numpy path (a context manager: hypothesis tests take
+    no function-scoped fixtures such as monkeypatch)."""
+
+    def __enter__(self):
+        kernels.USE_NUMBA = False
+
+    def __exit__(self, *exc):
+        kernels.USE_NUMBA = True
 
 
 @settings(max_examples=60, deadline=None)
@@ -100,8 +107,9 @@ def test_kernel_times_and_every_tier_against_the_numpy_collocation():
 def test_kernels_bit_for_bit_on_small_blocks(seed, n):
     P = rows(seed, n)
     with np.errstate(all="ignore"):
-        tier, V, x = kernels._by_kernels(P)
-        tier_np = spin_down_tier(P, P.M0, P.V_opt)
+        tier, V, x = kernels._entry_by_kernels(P)
+        with numpy_only():
+            tier_np = spin_down_tier(P, P.M0, P.V_opt)
     np.testing.assert_array_equal(tier, tier_np)
     run = (P.omega0 > 0) & (tier >= 0)
     for k in range(len(SPIN_TIERS)):
@@ -109,7 +117,7 @@ def test_kernels_bit_for_bit_on_small_blocks(seed, n):
         if on.any():
             Q = P.take(on)
             m = Q.F0.shape[0]
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), numpy_only():
                 V_np, _, x_np = _spin_down(Q, Q.M0, State(Q.V_ent, np.zeros(m), np.zeros(m),
                                                           Q.omega0), *SPIN_TIERS[k][:2])
             np.testing.assert_array_equal(V[on], V_np)
@@ -156,7 +164,7 @@ def test_without_numba_the_numpy_code_runs(monkeypatch):
     monkeypatch.setattr(kernels, "_compiled", {})
     monkeypatch.setattr(kernels, "_missing", [])
     assert not kernels.available()
-    assert kernels.fixed_spin_antiderivative(*(np.ones(3),) * 7) is None
+    assert kernels.fixed_spin_antiderivative(*(np.ones(3),) * 7) is not None  # by numpy
     pd.testing.assert_frame_equal(simulate(p, spin="dynamic"), fast, check_exact=True)
 
 
@@ -256,3 +264,29 @@ def test_pole_free_rows_take_the_numpy_code(monkeypatch):
     fast, slow = antiderivatives(P, P.M0, omega, monkeypatch)
     assert_same_antiderivative(fast, slow)
     assert fast[0].pole_free.all()
+
+
+def test_read_only_inputs_reuse_the_compiled_kernels():
+    # numba types read-only arrays apart: without writable columns every pattern of
+    # read-only inputs (pandas hands those out) compiled each kernel again
+    x, y = np.linspace(2e4, 3e4, 50), np.full(50, 11.0)
+    for spin in ("constant", "dynamic"):
+        simulate({"F0": x, "B": y}, spin=spin)
+    compiled = kernels._kernels()
+    before = {k: len(v.signatures) for k, v in compiled.items()}
+    x.flags.writeable = y.flags.writeable = False
+    for spin in ("constant", "dynamic"):
+        simulate({"F0": x, "B": y}, spin=spin)
+        simulate({"F0": x, "B": y.copy()}, spin=spin)
+    assert {k: len(v.signatures) for k, v in compiled.items()} == before
+
+
+def test_the_kernels_table_is_filled_in_one_step(monkeypatch):
+    # a thread that finds the table non-empty must find every kernel in it
+    seen = []
+    real = kernels._jit
+    monkeypatch.setattr(kernels, "_compiled", {})
+    monkeypatch.setattr(kernels, "_jit",
+                        lambda numba, fn: seen.append(dict(kernels._compiled)) or real(numba, fn))
+    table = kernels._kernels()
+    assert "fixed_spin_coast" in table and not any(seen)

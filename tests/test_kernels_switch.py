@@ -30,7 +30,7 @@ def test_first_use_from_eight_threads_builds_one_set_of_kernels():
         def first_use():
             barrier.wait()
             k = kernels._kernels()
-            seen.append((len(k), id(k["fixed_spin_coast"]), id(k["entry_with_tier"])))
+            seen.append((len(k), id(k["fixed_spin_coast"]), id(k["entry_rows"])))
         threads = [threading.Thread(target=first_use) for _ in range(8)]
         for t in threads: t.start()
         for t in threads: t.join()

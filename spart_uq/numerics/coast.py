@@ -64,9 +64,10 @@ def closed_antiderivative(law, P, M, omega, v_max):
     v_max may carry a leading axis (several masses per row), P's arrays
     broadcast against it.
 
-    Constant or frozen spin takes one compiled pass where numba is
-    (:func:`.kernels.fixed_spin_antiderivative`, the same numbers), and this
-    numpy code (:func:`_rational_antiderivative`) on the rows it leaves out.
+    Constant or frozen spin takes one pass of the per-row function
+    :func:`.kernels.fixed_spin_row` (compiled by numba where it is, else run by
+    numpy: :func:`.kernels.fixed_spin_antiderivative`), and the general numpy
+    code (:func:`_rational_antiderivative`) on the rows it leaves out.
 
     Returns (G, ok): ok says the soil stops the penetrator, Q > 0 on [0, v_max].
     """
@@ -80,7 +81,7 @@ def closed_antiderivative(law, P, M, omega, v_max):
     fast = fixed_spin_antiderivative(*args) if law.spin != "routh" else None
     if fast is None:
         return _rational_antiderivative(*args, v_max)
-    # the compiled pass (the same numbers); the rows it leaves out by the numpy code
+    # the rows the per-row function leaves out, by the general numpy code
     G, ok = fast
     if not ok.all():
         bad = ~ok
