@@ -49,6 +49,7 @@ def numbers():
     return {k: digest(v) for k, v in out.items()}
 
 
+@pytest.mark.slow   # 60,000 wide rows, both paths
 @pytest.mark.parametrize("use_numba", [True, False])
 def test_spin_down_numbers_are_pinned(use_numba, monkeypatch):
     monkeypatch.setattr(kernels, "USE_NUMBA", use_numba)
