@@ -99,6 +99,10 @@ def _main(args):
             s = check_study(args.study)
             print(f"{args.study}: ok ({s.method}, {len(s.inputs)} uncertain inputs, "
                   f"{len(s.variants)} variant(s))")
+            from .studies.checks import estimate
+            line = estimate(s)
+            if line:
+                print(line)
             return 0
         if args.jobs is not None and args.jobs < 1:
             raise ValueError(f"--jobs: must be >= 1; got {args.jobs}")

@@ -6,6 +6,7 @@ stderr, exit status 2, no traceback and no output folder.
 from __future__ import annotations
 
 import shutil
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -49,8 +50,13 @@ def test_command_line_starts_light():
 def test_check_ok():
     proc = run_cli("check", STUDIES / "ishigami_sobol.toml")
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == (f"{STUDIES / 'ishigami_sobol.toml'}: ok (sobol, "
-                                   "3 uncertain inputs, 1 variant(s))")
+    first, second = proc.stdout.strip().splitlines()
+    assert first == (f"{STUDIES / 'ishigami_sobol.toml'}: ok (sobol, "
+                     "3 uncertain inputs, 1 variant(s))")
+    # issue 20: check estimates the run's time, memory and disk (N = 8192, d = 3, second order: 8192 x 8 runs)
+    assert re.fullmatch(r"estimate: 65,536 model runs \(1 variant\(s\)\), (under 1 s|about \d+ s) "
+                        r"of model time on \d+ worker\(s\), [\d.]+ [kMGT]?B of memory at the "
+                        r"peak, [\d.]+ [kMGT]?B of disk", second), second
     assert proc.stderr == ""
 
 

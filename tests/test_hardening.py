@@ -6,6 +6,7 @@ second run's files, allocated without limit, or called a non-finite depth "ok".
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -486,3 +487,15 @@ def test_a_memory_error_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsy
     assert main(["check", str(tmp_path / "any.toml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("spart-uq: error: out of memory;") and err.count("\n") == 1, err
+
+
+def test_check_estimates_time_memory_and_disk_from_n_and_the_chunk_size():
+    # issue 20: `check` estimates a run's time as well as its memory and disk
+    from spart_uq.studies.checks import estimate
+    from spart_uq.studies.config import load_study
+    base = load_study(Path(__file__).resolve().parent / "studies" / "ishigami_sobol.toml")
+    line = estimate(base, jobs=1)
+    assert line.startswith("estimate: 65,536 model runs (1 variant(s)), ")
+    assert "on 1 worker(s)" in line and "of memory at the peak" in line and "of disk" in line
+    doubled = dataclasses.replace(base, settings={**base.settings, "N": 16384})
+    assert estimate(doubled, jobs=1).startswith("estimate: 131,072 model runs")

@@ -146,3 +146,50 @@ def _size(n):
         if n < 1000 or unit == "PB":
             return f"{n:.3g} {unit}"
         n /= 1000
+
+
+#: rows of the timed trial behind :func:`estimate`: enough that the solver's
+#: per-call overhead does not dominate the time per run
+TIMING_ROWS = 2048
+
+
+def estimate(study, jobs=None):
+    """What a run of ``study`` will take, for ``spart-uq check``: one line, or None
+    where the method's number of runs is not known before it runs.
+
+    The time is the model's alone (no start-up, analysis or figures): a timed
+    trial of :data:`TIMING_ROWS` runs of the base variant's first scenario,
+    scaled to every run and variant and divided among the workers.  The
+    machine's load moves it, so it is an order of magnitude, not a promise.
+    """
+    import time
+
+    from .methods import REGISTRY, _common
+    runs = n_runs(study)
+    if runs is None or not REGISTRY[study.method].chunked:
+        return None
+    name, mdl, gain = study.variants[0]
+    rows = min(TIMING_ROWS, runs)
+    ev = _common.evaluator(study, mdl, gain, study.scenarios[:1], None, rows, rows)
+    ev(0)                                   # kernels loaded, caches warm
+    t = time.perf_counter()
+    frame = ev(0)
+    per_run = (time.perf_counter() - t) / rows
+    row_bytes = frame.memory_usage(index=False).sum() / max(len(frame), 1)
+    memory, (disk, _) = needs(study, row_bytes, jobs)
+    workers = jobs or os.cpu_count() or 1
+    total = runs * len(study.variants)
+    seconds = total * per_run / min(workers, max(1, -(-runs // study.chunk_rows)))
+    return (f"estimate: {total:,} model runs ({len(study.variants)} variant(s)), "
+            f"{_duration(seconds)} of model time on {workers} worker(s), "
+            f"{_size(max(m for m, _ in memory))} of memory at the peak, {_size(disk)} of disk")
+
+
+def _duration(seconds):
+    if seconds < 1:
+        return "under 1 s"
+    if seconds < 120:
+        return f"about {seconds:.0f} s"
+    if seconds < 7200:
+        return f"about {seconds / 60:.0f} min"
+    return f"about {seconds / 3600:.1f} h"
