@@ -74,6 +74,16 @@ def _bars(ax, order, hue_order):
             yield patch, order[pos], level
 
 
+def _error_bars(ax, order, hue_order, conf):
+    """Draw ``conf[(category, hue level)]`` (a half-width) on each bar of a seaborn
+    barplot on ``ax``; missing or non-finite half-widths draw nothing."""
+    for patch, category, level in _bars(ax, order, hue_order):
+        half = conf.get((category, level), np.nan)
+        if np.isfinite(half):
+            ax.errorbar(patch.get_x() + patch.get_width() / 2, patch.get_height(),
+                        yerr=half, color="k", capsize=3, linewidth=1)
+
+
 def _finite(series, name):
     """Finite values of ``series`` as floats; ValueError when none is left."""
     values = pd.to_numeric(series, errors="coerce").astype(float)

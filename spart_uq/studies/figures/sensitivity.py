@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 
-from ._common import UNITS, _bars, _new_ax, _require, _select
+from ._common import UNITS, _bars, _error_bars, _new_ax, _require, _select
 
 _INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
@@ -37,11 +37,7 @@ def plot_sobol_indices(indices, output, ax=None):
                 hue_order=hue_order, errorbar=None, ax=ax)
     conf = rows.set_index(["parameter", "index"])["conf"].astype(float)
     conf = conf[~conf.index.duplicated()]
-    for patch, param, kind in _bars(ax, order, hue_order):
-        half = conf.get((param, kind), np.nan)
-        if np.isfinite(half):
-            ax.errorbar(patch.get_x() + patch.get_width() / 2, patch.get_height(),
-                        yerr=half, color="k", capsize=3, linewidth=1)
+    _error_bars(ax, order, hue_order, conf)
     ax.axhline(0.0, color="k", linewidth=0.8)
     ax.set_xlabel("parameter")
     ax.set_ylabel("Sobol' index [-]")

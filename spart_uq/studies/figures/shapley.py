@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 import seaborn as sns
 
-from ._common import _new_ax, _require, _select
+from ._common import _error_bars, _new_ax, _require, _select
 
 _INDEX_COLUMNS = ["output", "parameter", "index", "value", "conf"]
 
@@ -42,12 +41,7 @@ def plot_shapley(indices, output, ax=None, *, compare=None):
     sns.barplot(data=rows, x="parameter", y="value", hue="label", order=order,
                 hue_order=hue_order, errorbar=None, ax=ax)
     conf = rows.set_index(["parameter", "label"])["conf"].astype(float)
-    for container, label in zip(ax.containers, hue_order):
-        for patch, param in zip(container.patches, order):
-            half = conf.get((param, label), np.nan)
-            if np.isfinite(half):
-                ax.errorbar(patch.get_x() + patch.get_width() / 2, patch.get_height(),
-                            yerr=half, color="k", capsize=3, linewidth=1)
+    _error_bars(ax, order, hue_order, conf)
     ax.axhline(0.0, color="k", linewidth=0.8)
     ax.set_xlabel("input")
     ax.set_ylabel("Shapley effect [-] (share of Var)")
