@@ -2,7 +2,7 @@
 
     python benchmarks/mutation.py                      # every target (hours on 2 cores)
     python benchmarks/mutation.py model store          # some targets
-    python benchmarks/mutation.py probability --max-children 2 --keep
+    python benchmarks/mutation.py probability --keep --only analysis.py
 
 Each target is a set of modules and the test files that guard them
 (``TARGETS``).  The script copies the tracked tree into a scratch folder,
@@ -45,8 +45,12 @@ TARGETS = {
                      "spart_uq/probability/shapley.py"],
                     ["tests/test_reliability.py", "tests/test_dependence.py",
                      "tests/test_shapley.py"]),
+    # one core: the runner tests that start worker pools or subprocesses are left out
+    # (tests/test_store_pins.py covers in-process what they reach of store.py)
     "store": (["spart_uq/runner/store.py"],
-              ["tests/test_runner.py", "tests/test_store_pins.py", "-k", "not dask"]),
+              ["tests/test_runner.py", "tests/test_store_pins.py", "-k",
+               "not dask and not loky and not worker and not killed_run and not cli_interrupted"
+               " and not task_error and not on_chunk and not scheduler"]),
     "config": (["spart_uq/studies/config.py"],
                ["tests/test_validation_rules.py", "tests/test_config_pins.py"]),
     "numerics": (["spart_uq/numerics/*"],
@@ -69,8 +73,11 @@ def mutmut_section(modules, tests):
             f"pytest_add_cli_args_test_selection = {lst(tests)}\n")
 
 
-def prepare(target, work):
-    """A scratch copy of the tracked tree (and this checkout's edits) for ``target``."""
+def prepare(target, work, only=None):
+    """A scratch copy of the tracked tree (and this checkout's edits) for ``target``.
+
+    ``only``: file names (``analysis.py``) or paths; the target's modules are cut to those.
+    """
     if work.exists():
         shutil.rmtree(work)
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO,
@@ -80,6 +87,8 @@ def prepare(target, work):
             (work / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(REPO / f, work / f)
     modules, tests = TARGETS[target]
+    if only:
+        modules = select_modules(target, only)
     # test files not written yet are left out; options (-m, -k and their values) stay
     tests = [t for t in tests if not t.startswith("tests/") or (work / t).exists()]
     text = (work / "pyproject.toml").read_text()
@@ -88,6 +97,17 @@ def prepare(target, work):
         end = text.find("\n[", start + 1)
         text = text[:start] + (text[end:] if end >= 0 else "")
     (work / "pyproject.toml").write_text(text + mutmut_section(modules, tests))
+
+
+def select_modules(target, only):
+    """The modules of ``target`` named by ``only`` (file names or paths of files in the target)."""
+    files = sorted({str(f.relative_to(REPO)) for m in TARGETS[target][0] for f in REPO.glob(m)})
+    picked = [f for f in files if Path(f).name in only or f in only]
+    missing = sorted(set(only) - {Path(f).name for f in picked} - set(picked))
+    if missing:
+        raise SystemExit(f"--only: {missing} not in target {target!r}; allowed: "
+                         f"{', '.join(Path(f).name for f in files)}")
+    return picked
 
 
 def verdicts(work):
@@ -102,16 +122,18 @@ def verdicts(work):
     return out
 
 
-def run_target(target, max_children, keep, scratch=SCRATCH):
+def run_target(target, max_children, keep, scratch=SCRATCH, only=None):
     work = scratch / target
-    prepare(target, work)
+    prepare(target, work, only)
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
-                           str(max_children)], cwd=work, capture_output=True, text=True)
+    log = work / "mutmut.log"   # mutmut's progress, to follow a long run with `tail -f`
+    with open(log, "w") as out:
+        proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
+                               str(max_children)], cwd=work, stdout=out, stderr=subprocess.STDOUT)
     elapsed = time.perf_counter() - t
     v = verdicts(work)
     if proc.returncode and not v:
-        print(proc.stdout[-3000:], proc.stderr[-3000:], sep="\n")
+        print(log.read_text()[-6000:])
         raise SystemExit(f"{target}: mutmut failed (exit {proc.returncode})")
     counts = {k: sum(1 for x in v.values() if x == k) for k in sorted(set(v.values()))}
     killed, survived = counts.get("killed", 0), counts.get("survived", 0)
@@ -128,7 +150,10 @@ def run_target(target, max_children, keep, scratch=SCRATCH):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("targets", nargs="*", help=f"targets (default: all): {', '.join(TARGETS)}")
-    p.add_argument("--max-children", type=int, default=2, help="parallel mutant runs")
+    p.add_argument("--max-children", type=int, default=1,
+                   help="parallel mutant runs (default 1: one core)")
+    p.add_argument("--only", nargs="+", metavar="MODULE",
+                   help="mutate only these modules of the target(s) (file names, e.g. analysis.py)")
     p.add_argument("--scratch", type=Path, default=SCRATCH,
                    help=f"folder of the scratch copies (default {SCRATCH})")
     p.add_argument("--keep", action="store_true",
@@ -139,7 +164,7 @@ def main(argv=None):
         p.error(f"unknown target(s) {unknown}; allowed: {', '.join(TARGETS)}")
     total = [0, 0]
     for target in args.targets or list(TARGETS):
-        k, s = run_target(target, args.max_children, args.keep, args.scratch)
+        k, s = run_target(target, args.max_children, args.keep, args.scratch, args.only)
         total[0] += k
         total[1] += s
     if sum(total):

@@ -32,6 +32,7 @@ CLI_TIMEOUT_S = 600
 QUICK = {
     "test_model.py": (),
     "test_model_pins.py": (),
+    "test_store_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
