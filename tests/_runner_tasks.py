@@ -74,3 +74,26 @@ def disk_full_task(i: int, *, seed: int, rows: int, full_from: int) -> pd.DataFr
             raise OSError(errno.ENOSPC, "No space left on device")
         store._atomic_write = full
     return toy_task(i, seed=seed, rows=rows)
+
+
+def worker_pid() -> int:
+    """The pid of the process running it (a prestarted worker's warm-up)."""
+    import os
+    return os.getpid()
+
+
+def record_pid(path) -> None:
+    """Warm-up that leaves the worker's pid in ``path``/<pid>."""
+    import os
+    from pathlib import Path
+    (Path(path) / str(os.getpid())).touch()
+
+
+def pid_task(i: int) -> pd.DataFrame:
+    """Chunk i: the pid of the worker that computed it."""
+    import os
+    return pd.DataFrame({"chunk": [i], "pid": [os.getpid()]})
+
+
+def raising_warm_up() -> None:
+    raise RuntimeError("a warm-up that fails")

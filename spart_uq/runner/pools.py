@@ -30,7 +30,11 @@ from joblib.externals.loky.process_executor import TerminatedWorkerError
 
 from .store import encode_chunk, store_chunk
 
-__all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers"]
+__all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers",
+           "prestart_workers"]
+
+#: the warm-up tasks of :func:`prestart_workers`, until a pool or end_workers() drains them
+_prestarted: list = []
 
 
 @contextlib.contextmanager
@@ -77,10 +81,49 @@ def end_workers() -> None:
     """
     from joblib.externals.loky import reusable_executor
 
+    _drain_prestart(abort=True)
     executor = getattr(reusable_executor, "_executor", None)
     if executor is not None:
         with contextlib.suppress(Exception):
             executor.shutdown(wait=True, kill_workers=True)
+
+
+def prestart_workers(workers: int, warm: Callable | None = None) -> None:
+    """Start ``workers`` loky worker processes now, without waiting for them.
+
+    A worker spends 1-2 s of CPU importing numpy, pandas, numba and the kernels
+    before its first chunk; started here, that overlaps whatever the caller does
+    next (the trial run, the design) instead of delaying the first chunk.  The
+    pool of :class:`LokyPool` is loky's reusable executor, so the chunks then
+    run on these workers.  ``warm()``, if given, runs once in the workers (e.g.
+    loading the kernels a study will use); its errors are ignored, the chunks
+    meet them again.  Does nothing for ``workers < 2`` or when already started.
+    """
+    if workers < 2 or _prestarted:
+        return
+    with _children_ignore_sigint():  # the pool's workers start here
+        results = joblib.Parallel(n_jobs=workers, backend="loky",
+                                  return_as="generator_unordered", batch_size=1)(
+            joblib.delayed(_warm_up)(warm) for _ in range(workers))
+    _prestarted.append(results)
+
+
+def _warm_up(warm) -> None:
+    from . import store  # noqa: F401  (what every chunk's worker needs)
+    if warm is not None:
+        with contextlib.suppress(Exception):
+            warm()
+
+
+def _drain_prestart(abort: bool = False) -> None:
+    """Wait for the warm-up tasks of :func:`prestart_workers` (joblib aborts the
+    executor if its generator is dropped unfinished), or with ``abort`` close them."""
+    while _prestarted:
+        results = _prestarted.pop()
+        with contextlib.suppress(Exception), _closing_quietly(results):
+            if not abort:
+                for _ in results:
+                    pass
 
 
 class WorkerDied(Exception):
@@ -181,6 +224,7 @@ class LokyPool:
         # the last one (with pre_dispatch="n_jobs" the workers sat idle in turn:
         # docs/benchmarks.md, "Batch runs").  A dead worker is blamed on the running and queued chunks;
         # each is then retried alone, which finds the culprit.
+        _drain_prestart()
         with _children_ignore_sigint():  # the pool's workers start here
             results = self._parallel(pre_dispatch="2*n_jobs")(calls())
         try:
@@ -193,6 +237,7 @@ class LokyPool:
 
     def run_isolated(self, task: Callable, i: int) -> None:
         """Chunk ``i``, computed and stored alone in a worker process."""
+        _drain_prestart()
         try:
             with _children_ignore_sigint():  # a replacement worker may start here
                 results = self._parallel()([self._call(task, i)])

@@ -122,3 +122,15 @@ def ishigami(values, a=7.0, b=0.1):
     x1, x2, x3 = values["x1"], values["x2"], values["x3"]
     y = np.sin(x1) + a * np.sin(x2) ** 2 + b * x3 ** 4 * np.sin(x1)
     return pd.DataFrame({"Y": y, "status": "ok"})
+
+
+def warm_up(variants, needs_gain):
+    """Run each variant's model on two nominal rows: in a fresh worker this loads
+    the numba kernels (from numba's cache) that its first chunk would otherwise
+    wait for.  ``variants``: (model options, gain options) pairs."""
+    rows = {"V_ent": np.array([300.0, 450.0])}
+    for mdl, gain in variants:
+        if needs_gain:
+            spin_gain(rows, **gain, **mdl)
+        else:
+            simulate(rows, **mdl)

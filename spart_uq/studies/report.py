@@ -64,8 +64,10 @@ def write_report(result):
     method = REGISTRY[study.method]
     # the sections first: they may add tables that the findings read (variants)
     t = time.perf_counter()
-    sections = method.report(result) if method.report else []
-    findings = method.findings(result) if method.findings else []
+    from .sections import drawn_together
+    with drawn_together(result.jobs):
+        sections = method.report(result) if method.report else []
+        findings = method.findings(result) if method.findings else []
     # nearly all of it drawing and saving the figures
     result.timings["figures [s]"] = time.perf_counter() - t
     md, html = render(out, title=f"Study `{study.name}` ({study.method})",

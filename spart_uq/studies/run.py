@@ -1,6 +1,7 @@
 """run_study: a study file in, a folder of tables, figures and a report out."""
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -31,6 +32,7 @@ class StudyResult:
     variants: list = field(default_factory=list)   # (name, model, gain, summary table)
     sample: pd.DataFrame | None = None             # up to FIGURE_ROWS runs, for figures
     warnings: list = field(default_factory=list)   # lines the command line prints (exit 0)
+    jobs: int | None = None                        # processes it may use (None: all cores)
 
 
 def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fresh=False,
@@ -90,6 +92,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     """
     started = time.perf_counter() if started is None else started
     study = load_study(path)
+    _prestart(study, out, jobs, backend, scheduler, fresh)
     row_bytes = probe_study(study) or _ROW_BYTES
     if chunk_rows is not None:
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
@@ -104,7 +107,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     out_dir = folders.out_folder(out, study)
     checks.check_fits(study, row_bytes, out_dir, jobs)   # before anything is allocated
     with folders.claim(study, out_dir, fresh, path):
-        result = StudyResult(study, out_dir)
+        result = StudyResult(study, out_dir, jobs=jobs)
         t0 = time.perf_counter()
         # imports, the study file's checks, the trial run and the folder's claim
         result.timings["start-up [s]"] = t0 - started
@@ -124,6 +127,31 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
             raise ExecutionError(f"cannot write the report in {out_dir}: "
                                  f"{e.strerror or e}") from None
     return result
+
+
+def _prestart(study, out, jobs, backend, scheduler, fresh):
+    """Start the worker processes of a chunked study now, so that their start-up
+    overlaps the trial run and the design (:func:`~spart_uq.runner.pools.prestart_workers`).
+
+    Not where the options are wrong (the checks below refuse them), nor where the
+    folder holds an earlier run that may need no model run at all (a rerun)."""
+    method = REGISTRY[study.method]
+    if not method.chunked or backend != "loky" or scheduler is not None:
+        return
+    try:
+        check_pool_options(jobs, backend, scheduler)
+        out_dir = folders.out_folder(out, study)
+    except (TypeError, ValueError, ExecutionError):
+        return
+    if not fresh and (out_dir / "study.toml").exists():
+        return
+    from functools import partial
+
+    from ..runner.pools import prestart_workers
+    from .evaluate import warm_up
+    variants = [(mdl, gain) for _, mdl, gain in study.variants]
+    prestart_workers(jobs if jobs is not None else (os.cpu_count() or 1),
+                     partial(warm_up, variants, study.needs_gain))
 
 
 def probe_study(study, rows=PROBE_ROWS):

@@ -7,6 +7,12 @@ with the settings into report.md and report.html (:mod:`.render`).
 """
 from __future__ import annotations
 
+import contextlib
+import multiprocessing as mp
+import os
+import signal
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -23,18 +29,79 @@ from .render import fmt_fixed, fmt_number  # noqa: E402
 from .table1 import PAPER, TOLERANCE  # noqa: E402
 
 
+_deferred = []   # figures asked for inside drawn_together(), drawn on leaving it
+
+
 def figure(out_dir, name, caption, draw, *args, size=(7, 4.5), **kw):
     """Draw one figure with ``draw(*args, ax=ax, **kw)``, save it as ``out_dir/name``.
 
+    Inside :func:`drawn_together` it is only noted, and drawn on leaving it.
     Returns the (name, caption) pair a :class:`Section` lists.
     """
+    job = (out_dir / name, draw, args, kw, size)
+    if _deferred:
+        _deferred[-1].append(job)
+    else:
+        _draw(job)
+    return name, caption
+
+
+def _draw(job):
+    path, draw, args, kw, size = job
     fig, ax = plt.subplots(figsize=size)
     try:
         draw(*args, ax=ax, **kw)
-        fg.save_figure(ax, out_dir / name)
+        fg.save_figure(ax, path)
     finally:
         plt.close(fig)
-    return name, caption
+
+
+@contextlib.contextmanager
+def drawn_together(processes):
+    """The figures that :func:`figure` is asked for in this block are drawn on
+    leaving it, by up to ``processes`` forked copies of this process.
+
+    A report's figures are independent, and drawing and compressing them was
+    half of the flagship's wall time on one core.  Forked children start at
+    once with matplotlib, seaborn and the data already loaded (nothing is
+    pickled but an index); each draws its share and saves its PNGs.  Serial
+    where fork is not available, for one process or for a single figure.  An
+    error in any figure is raised here, after the others finished.
+    """
+    _deferred.append([])
+    try:
+        yield
+        jobs = _deferred[-1]
+    finally:
+        _deferred.pop()
+    processes = min(int(processes or 1), len(jobs), os.cpu_count() or 1)
+    if processes < 2 or "fork" not in mp.get_all_start_methods():
+        for job in jobs:
+            _draw(job)
+        return
+    _forked_jobs[:] = jobs
+    try:
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns of fork in a process with threads (BLAS's, tqdm's
+            # monitor): the children only draw with Agg and write files, then exit
+            warnings.simplefilter("ignore", DeprecationWarning)
+            with mp.get_context("fork").Pool(processes, initializer=_quiet_child) as pool:
+                pool.map(_draw_forked, range(len(jobs)), chunksize=1)
+    finally:
+        _forked_jobs.clear()
+
+
+_forked_jobs = []   # the jobs a forked child finds by index (inherited, not pickled)
+
+
+def _draw_forked(i):
+    _draw(_forked_jobs[i])
+
+
+def _quiet_child():
+    """Ctrl-C and SIGTERM are the parent's to handle: it ends the children."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 # -- table1 -------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from matplotlib.colors import Normalize
 from ._common import _finite, _label, _new_ax, _require
 
 _HEXBIN_ROWS = 20_000  # above this many points plot_gain_vs_inputs bins them
+_FIGURE_CELLS = 1000   # resolution of a thinned curve, per axis (a figure is ~800 px wide)
 
 
 def plot_depth_distributions(samples, ax=None):
@@ -30,13 +31,16 @@ def plot_depth_distributions(samples, ax=None):
     """
     _require(samples, ["L_spin", "L_twin"], "samples")
     names = {"L_spin": "spinning SPART", "L_twin": "non-spinning twin"}
-    long = pd.concat([pd.DataFrame({"depth": _finite(samples[c], c), "design": label})
-                      for c, label in names.items()], ignore_index=True)
-    # A KDE needs a spread in every group; without one show the histograms only.
-    kde = bool((long.groupby("design")["depth"].nunique() > 1).all())
+    depths = {label: _finite(samples[c], c).to_numpy() for c, label in names.items()}
+    long = pd.DataFrame({"depth": np.concatenate(list(depths.values())),
+                         "design": np.repeat(list(depths), [v.size for v in depths.values()])})
     ax = _new_ax(ax)
     sns.histplot(data=long, x="depth", hue="design", hue_order=list(names.values()),
-                 stat="density", common_norm=False, element="step", kde=kde, ax=ax)
+                 stat="density", common_norm=False, element="step", ax=ax)
+    # A KDE needs a spread in every group; without one show the histograms only.
+    if all(np.ptp(v) > 0 for v in depths.values()):
+        for (label, values), colour in zip(depths.items(), sns.color_palette()):
+            _binned_kde(values, ax, colour)
     ax.set_xlabel("total depth L_tot [m]")
     ax.set_ylabel("density [1/m]")
     return ax
@@ -64,7 +68,8 @@ def plot_gain_ecdf(samples, ax=None, band=(0.08, 0.10)):
     p_band = float(((G >= lo) & (G <= hi)).mean())
     p_neg = float((G < 0).mean())
     ax = _new_ax(ax)
-    sns.ecdfplot(x=100 * G, ax=ax, label=f"ECDF of G (n = {G.size})")
+    x, y = _ecdf_corners(G.to_numpy())
+    ax.plot(100 * x, y, label=f"ECDF of G (n = {G.size})")
     ax.axvspan(100 * lo, 100 * hi, color="tab:green", alpha=0.2,
                label=f"P({100 * lo:g}–{100 * hi:g} %) = {p_band:.3f}")
     ax.axvline(0.0, color="k", linestyle="--", linewidth=1, label=f"P(G < 0) = {p_neg:.3f}")
@@ -72,6 +77,42 @@ def plot_gain_ecdf(samples, ax=None, band=(0.08, 0.10)):
     ax.set_ylabel("cumulative proportion [-]")
     ax.legend(loc="best")
     return ax
+
+
+def _ecdf_corners(values, cells=2 * _FIGURE_CELLS):
+    """Points (x, F(x)) of the ECDF of ``values`` that redraw it, joined by
+    straight lines, to within ``1/cells`` of either axis' span.
+
+    seaborn's ecdfplot draws every step: a second per figure at 10^5 values, and
+    thinned steps render as a thick, ragged line.  Of each run of sorted values
+    in one (x, y) cell only the last is kept, and the smallest value, where the
+    curve leaves (min, 0).
+    """
+    x = np.sort(values)
+    y = np.arange(1, x.size + 1) / x.size
+    if x.size > 2 * cells:
+        span = (x[-1] - x[0]) or 1.0
+        cx, cy = np.floor((x - x[0]) / span * cells), np.floor(y * cells)
+        keep = np.append((cx[1:] != cx[:-1]) | (cy[1:] != cy[:-1]), True)
+        keep[0] = True  # the smallest value: where the curve leaves 0
+        x, y = x[keep], y[keep]
+    return np.insert(x, 0, x[0]), np.insert(y, 0, 0.0)
+
+
+def _binned_kde(values, ax, colour, cells=_FIGURE_CELLS):
+    """seaborn's KDE of ``values`` (Scott's bandwidth, as ``histplot(kde=True)``)
+    drawn from their histogram in ``cells`` bins instead of from every value.
+
+    The bins are far narrower than the bandwidth (spread/cells against about
+    spread/10 at 10^5 values), so the curve is the same to the eye, at a
+    thousandth of the cost of evaluating 10^5 kernels on the grid.
+    """
+    counts, edges = np.histogram(values, bins=cells)
+    centres, keep = (edges[:-1] + edges[1:]) / 2, counts > 0
+    # scipy's bandwidth is factor x the weighted sd; Scott's factor for n values
+    # (from the weights it would take the effective n of the bins instead)
+    sns.kdeplot(x=centres[keep], weights=counts[keep], bw_method=values.size ** -0.2,
+                cut=0, color=colour, ax=ax)  # cut=0: within the data, as histplot's
 
 
 def _check_band(band):

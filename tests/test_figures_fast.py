@@ -1,0 +1,81 @@
+"""The thinned curves of the spread figures draw what the full ones would (issue 18)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from scipy.stats import gaussian_kde  # noqa: E402
+
+from spart_uq.studies.figures import spread  # noqa: E402
+
+
+def _full_ecdf(values, x):
+    return np.searchsorted(np.sort(values), x, side="right") / values.size
+
+
+def test_ecdf_corners_lie_on_the_ecdf_and_miss_no_cell():
+    values = np.random.default_rng(3).gamma(2.0, 1.0, 100_000)
+    x, y = spread._ecdf_corners(values)
+    assert 1000 < x.size < 8000                      # thinned, by a factor of 10 or more
+    assert (x[0], y[0], y[-1]) == (values.min(), 0.0, 1.0)
+    assert np.array_equal(y[1:], _full_ecdf(values, x[1:]))   # exact at every corner
+    assert np.all(np.diff(x) >= 0) and np.all(np.diff(y) > 0)
+    # between two corners the full ECDF moves by at most one cell of either axis
+    span = np.ptp(values)
+    gaps_x, gaps_y = np.diff(x[1:]), np.diff(y[1:])
+    assert np.all((gaps_x <= 2 * span / 2000) | (gaps_y <= 2 / 2000))
+
+
+def test_small_samples_keep_every_step():
+    values = np.array([3.0, 1.0, 2.0, 2.0])
+    x, y = spread._ecdf_corners(values)
+    assert x.tolist() == [1.0, 1.0, 2.0, 2.0, 3.0]
+    assert y.tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+def test_binned_kde_is_the_kde_of_the_values():
+    values = np.random.default_rng(4).normal(140.0, 12.0, 100_000)
+    ax = Figure().add_subplot()
+    spread._binned_kde(values, ax, "C0")
+    (line,) = ax.lines
+    grid, density = line.get_data()
+    assert grid.min() >= values.min() and grid.max() <= values.max()   # cut = 0
+    exact = gaussian_kde(values)(grid[::20])          # Scott's rule on every value
+    assert np.max(np.abs(density[::20] - exact)) < 2e-3 * exact.max()
+
+
+def _two_figures(out, processes):
+    import pandas as pd
+
+    from spart_uq.studies import sections
+    frame = pd.DataFrame({"G": np.linspace(-0.01, 0.12, 500),
+                          "L_spin": np.linspace(100, 150, 500), "L_twin": np.linspace(98, 140, 500)})
+    with sections.drawn_together(processes):
+        pairs = [sections.figure(out, "ecdf.png", "c1", spread.plot_gain_ecdf, frame),
+                 sections.figure(out, "depth.png", "c2", spread.plot_depth_distributions, frame)]
+        assert not (out / "ecdf.png").exists()        # noted, not drawn, inside the block
+    return pairs
+
+
+def test_figures_drawn_together_in_forked_children_are_the_serial_ones(tmp_path):
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
+    assert _two_figures(tmp_path / "a", 2) == [("ecdf.png", "c1"), ("depth.png", "c2")]
+    _two_figures(tmp_path / "b", 1)
+    for name in ("ecdf.png", "depth.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_an_error_in_a_forked_figure_reaches_the_caller(tmp_path):
+    import pandas as pd
+    import pytest
+
+    from spart_uq.studies import sections
+    with pytest.raises(ValueError, match="missing column"):
+        with sections.drawn_together(2):
+            sections.figure(tmp_path, "ok.png", "", spread.plot_gain_ecdf,
+                            pd.DataFrame({"G": [0.1, 0.2]}))
+            sections.figure(tmp_path, "bad.png", "", spread.plot_gain_ecdf,
+                            pd.DataFrame({"x": [1.0]}))
+    assert (tmp_path / "ok.png").exists() and not (tmp_path / "bad.png").exists()

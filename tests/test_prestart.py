@@ -1,0 +1,60 @@
+"""Workers started ahead of the run (runner.pools.prestart_workers, issue 18)."""
+from __future__ import annotations
+
+import functools
+import os
+
+import pandas as pd
+from joblib.externals.loky import reusable_executor
+
+import _runner_tasks as tasks
+from spart_uq.runner import pools, read_chunks, run_chunks
+
+
+def test_the_chunks_run_on_the_prestarted_workers(tmp_path):
+    warmed = tmp_path / "warmed"
+    warmed.mkdir()
+    pools.end_workers()
+    pools.prestart_workers(2, functools.partial(tasks.record_pid, warmed))
+    assert pools._prestarted                      # started, not waited for
+    try:
+        run_chunks(tasks.pid_task, 6, out_dir=tmp_path / "run", fingerprint={"t": 1},
+                   jobs=2, progress=False)
+        pids = set(read_chunks(tmp_path / "run", 6).pid)
+        prestarted = {int(p.name) for p in warmed.iterdir()}
+        assert pids and pids <= prestarted and os.getpid() not in pids
+        assert not pools._prestarted              # the pool drained the warm-up
+    finally:
+        pools.end_workers()
+
+
+def test_a_failing_warm_up_is_ignored_and_the_results_are_the_same(tmp_path):
+    pools.end_workers()
+    pools.prestart_workers(2, tasks.raising_warm_up)
+    try:
+        task = functools.partial(tasks.toy_task, seed=5, rows=40)
+        run_chunks(task, 4, out_dir=tmp_path / "two", fingerprint={"t": 2}, jobs=2,
+                   progress=False)
+    finally:
+        pools.end_workers()
+    run_chunks(task, 4, out_dir=tmp_path / "one", fingerprint={"t": 2}, jobs=1, progress=False)
+    pd.testing.assert_frame_equal(read_chunks(tmp_path / "two", 4),
+                                  read_chunks(tmp_path / "one", 4))
+
+
+def test_end_workers_right_after_a_prestart_ends_them():
+    pools.end_workers()
+    pools.prestart_workers(2)
+    executor = reusable_executor._executor
+    processes = list(executor._processes.values())
+    pools.end_workers()
+    assert not pools._prestarted
+    for p in processes:
+        p.join(timeout=10)
+        assert not p.is_alive()
+
+
+def test_one_worker_starts_nothing():
+    pools.end_workers()
+    pools.prestart_workers(1)
+    assert not pools._prestarted
