@@ -44,6 +44,15 @@ def timed_design(result, design, study):
     return out
 
 
+def _import_report_modules():
+    """Import the report's modules (matplotlib, seaborn: about a second) in a
+    thread, while this process mostly waits for its workers' chunks."""
+    import importlib
+    import threading
+    threading.Thread(target=importlib.import_module, args=("spart_uq.studies.sections",),
+                     name="import-report", daemon=True).start()
+
+
 def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     """Every variant of ``study`` on the unit ``design`` (None: plain Monte Carlo
     drawn on demand, or the rows of ``source``, generated on demand), each
@@ -53,6 +62,7 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     ``variants/<name>/``.  ``result.timings`` gets each variant's model runs and
     analysis, and their totals ``model [s]`` and ``analysis [s]``.
     """
+    _import_report_modules()
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
         run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source,
