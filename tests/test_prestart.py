@@ -58,3 +58,30 @@ def test_one_worker_starts_nothing():
     pools.end_workers()
     pools.prestart_workers(1)
     assert not pools._prestarted
+
+
+def test_numpy_only_gives_the_kernels_numbers_and_ends_with_its_block():
+    import numpy as np
+
+    from spart_uq import simulate
+    from spart_uq.numerics import kernels
+    rows = {"V_ent": np.linspace(260.0, 485.0, 7), "omega0": np.linspace(0.0, 400.0, 7)}
+    with_kernels = simulate(rows, spin="dynamic")
+    with kernels.numpy_only():
+        assert not kernels.available()
+        in_numpy = simulate(rows, spin="dynamic")
+    assert kernels.available() == kernels.USE_NUMBA
+    pd.testing.assert_frame_equal(with_kernels, in_numpy)
+
+
+def test_the_trial_run_of_a_study_does_not_load_the_kernels(tmp_path):
+    import subprocess
+    import sys
+    code = ("from spart_uq.studies.run import load_study, probe_study\n"
+            "from spart_uq.numerics import kernels\n"
+            "probe_study(load_study('studies/sobol_gain.toml'))\n"
+            "print(bool(kernels._compiled))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                         check=True)
+    assert out.stdout.strip() == "False"

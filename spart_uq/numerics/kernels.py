@@ -25,6 +25,7 @@ caches them on disk where it finds a writable place, so that later processes
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import types
@@ -110,7 +111,26 @@ def disable():
 
 def available():
     """Whether the spin-down and :func:`fixed_spin_antiderivative` run as numba kernels."""
-    return USE_NUMBA and _kernels() is not None
+    return USE_NUMBA and not getattr(_here, "numpy_only", False) and _kernels() is not None
+
+
+_here = threading.local()
+
+
+@contextlib.contextmanager
+def numpy_only():
+    """The numpy code, in this thread, for the block (the numbers are the same).
+
+    For a few rows in a process that will not run the model itself: a study's
+    trial run in the parent of a worker pool took 1.3 s and 67 MB to load the
+    kernels for its 16 rows, and 0.03 s and 8 MB in numpy.
+    """
+    before = getattr(_here, "numpy_only", False)
+    _here.numpy_only = True
+    try:
+        yield
+    finally:
+        _here.numpy_only = before
 
 
 # --------------------------------------------------------------------------

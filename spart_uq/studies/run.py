@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..numerics.kernels import numpy_only
 from ..runner import ExecutionError, check_pool_options
 from ..runner.assemble import SamplesAssembler  # noqa: F401  (its old home)
 from . import checks, folders
@@ -179,7 +180,8 @@ def probe_study(study, rows=PROBE_ROWS):
             ev = _common.evaluator(study, mdl, gain, (scen,), None, rows, rows)
             where = f"Table 1 row {scen['row']}" if "row" in scen else f"scenario {j}"
             try:
-                frame = ev(0)
+                with numpy_only():   # the workers load the kernels; this process needn't
+                    frame = ev(0)
             except (ValueError, TypeError) as e:
                 raise StudyError(f"{study.path}: a trial run of variant '{name}' ({where}) "
                                  f"fails: {e}") from None
