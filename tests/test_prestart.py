@@ -85,3 +85,13 @@ def test_the_trial_run_of_a_study_does_not_load_the_kernels(tmp_path):
                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_importing_the_package_and_its_studies_does_not_import_numba():
+    import subprocess
+    import sys
+    code = ("import sys, spart_uq, spart_uq.studies.run, spart_uq.studies.sections\n"
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

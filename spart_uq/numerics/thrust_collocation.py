@@ -25,14 +25,19 @@ are the same bit for bit.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
-try:   # the step's source compiles into the kernel; without numba it is plain Python
-    from numba.extending import register_jitable
-except ImportError:   # pragma: no cover - numba is a dependency
-    def register_jitable(*args, **options):
-        return args[0] if args else (lambda fn: fn)
+_JITABLE = []   # the step's functions, compiled into the kernel (inlined); plain Python else
+
+
+def _jitable(fn):
+    """Mark ``fn`` for :func:`_kernel`, which registers it with numba (inlined: the
+    row loop vectorises) only when it builds the kernel: importing numba here
+    cost every process 0.3 s and 60 MB, also those that never run this burn."""
+    _JITABLE.append(fn)
+    return fn
 
 # Radau IIA, 3 stages: nodes c = (4 -+ sqrt 6)/10, 1 and the integration matrix A
 # (Hairer & Wanner, Solving ODEs II, Table IV.5.6); the weights are A's last row.
@@ -64,7 +69,7 @@ NEWTON_TOL = 1e-3
 TILE = 512
 
 
-@register_jitable(inline="always")  # inlined: the row loop vectorises
+@_jitable
 def drag_and_slope(V, F0, B, p, c, Delta, spin):
     """(F, dF/dV) of the drag at fixed spin: F_V (V + Delta)/(p V + c), Eq. (8)-(9)
     with (p, c) of :func:`.rows.rational_coefficients`, or Poncelet's F_V where
@@ -77,7 +82,7 @@ def drag_and_slope(V, F0, B, p, c, Delta, spin):
     return FV, 2.0 * B * V
 
 
-@register_jitable(inline="always")
+@_jitable
 def _newton(V, h, Y1, Y2, Y3, f1, f2, f3, j1, j2, j3):
     """One Newton iteration of the Radau IIA stage equations Y = V + h A f(Y).
 
@@ -102,7 +107,7 @@ def _newton(V, h, Y1, Y2, Y3, f1, f2, f3, j1, j2, j3):
     return Y1 + d1, Y2 + d2, Y3 + d3, big
 
 
-@register_jitable(inline="always")
+@_jitable
 def radau_step(V, t, h, M0, m, P0, gs, F0, B, p, c, Delta, spin):
     """One Radau IIA step of the fixed-thrust burn from (t, V) over h [s].
 
@@ -127,7 +132,7 @@ def radau_step(V, t, h, M0, m, P0, gs, F0, B, p, c, Delta, spin):
 
 
 
-@register_jitable(inline="always")
+@_jitable
 def _mesh_step(k, table, tau, j, hu, T, t, n):
     """Step k of a row's mesh [s] (:func:`burn_mesh`), with t where it starts; 0 once
     the row's n steps are done (a step of length 0 changes nothing, exactly)."""
@@ -139,7 +144,7 @@ def _mesh_step(k, table, tau, j, hu, T, t, n):
     return h
 
 
-@register_jitable(inline="always")
+@_jitable
 def _rows_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spin,
                big):  # pragma: no cover - compiled by numba
     """:func:`_numpy_pass` TILE rows at a time, each tile for its rows' largest n."""
@@ -149,7 +154,7 @@ def _rows_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spi
                    gs[s], F0[s], B[s], p[s], c[s], Delta[s], spin, big[s])
 
 
-@register_jitable(inline="always")
+@_jitable
 def _tile_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spin,
                big):  # pragma: no cover - compiled by numba
     """The steps of the rows of one tile (views: the loops run from 0, so numba drops
@@ -194,6 +199,7 @@ def _numpy_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, sp
 
 
 _compiled = {}
+_build_lock = threading.Lock()   # one registration of _JITABLE, one build
 
 
 def _kernel(spin):
@@ -203,11 +209,15 @@ def _kernel(spin):
     from . import kernels
     if not kernels.available():
         return None
-    if not _compiled:
-        import numba
-        built = {True: kernels._jit(numba, _kernel_spin),
-                 False: kernels._jit(numba, _kernel_poncelet)}
-        _compiled.update(built)   # in one step: another thread never sees a part
+    with _build_lock:
+        if not _compiled:
+            import numba
+            from numba.extending import register_jitable
+            for fn in _JITABLE:   # returns fn itself, with numba's overload registered
+                register_jitable(inline="always")(fn)
+            built = {True: kernels._jit(numba, _kernel_spin),
+                     False: kernels._jit(numba, _kernel_poncelet)}
+            _compiled.update(built)   # in one step: another thread never sees a part
     return _compiled[bool(spin)]
 
 

@@ -59,14 +59,16 @@ def _draw(job):
 @contextlib.contextmanager
 def drawn_together(processes):
     """The figures that :func:`figure` is asked for in this block are drawn on
-    leaving it, by up to ``processes`` forked copies of this process.
+    leaving it, by this process and up to ``processes - 1`` forked copies of it.
 
     A report's figures are independent, and drawing and compressing them was
     half of the flagship's wall time on one core.  Forked children start at
     once with matplotlib, seaborn and the data already loaded (nothing is
-    pickled but an index); each draws its share and saves its PNGs.  Serial
-    where fork is not available, for one process or for a single figure.  An
-    error in any figure is raised here, after the others finished.
+    pickled); this process and its children take the next figure from a shared
+    counter until none is left.  One child for two processes, not two: each
+    child's resident memory counts the pages it shares with this process.
+    Serial where fork is not available, for one process or a single figure.
+    An error in any figure is raised here.
     """
     _deferred.append([])
     try:
@@ -79,23 +81,35 @@ def drawn_together(processes):
         for job in jobs:
             _draw(job)
         return
-    _forked_jobs[:] = jobs
+    context = mp.get_context("fork")
+    _forked[:] = [jobs, context.Value("i", 0)]   # inherited by the children, not pickled
     try:
         with warnings.catch_warnings():
             # Python >= 3.12 warns of fork in a process with threads (BLAS's, tqdm's
             # monitor): the children only draw with Agg and write files, then exit
             warnings.simplefilter("ignore", DeprecationWarning)
-            with mp.get_context("fork").Pool(processes, initializer=_quiet_child) as pool:
-                pool.map(_draw_forked, range(len(jobs)), chunksize=1)
+            with context.Pool(processes - 1, initializer=_quiet_child) as pool:
+                children = [pool.apply_async(_draw_next) for _ in range(processes - 1)]
+                _draw_next()
+                for child in children:
+                    child.get()
     finally:
-        _forked_jobs.clear()
+        _forked.clear()
 
 
-_forked_jobs = []   # the jobs a forked child finds by index (inherited, not pickled)
+_forked = []   # [jobs, shared counter of the next job] while drawn_together draws
 
 
-def _draw_forked(i):
-    _draw(_forked_jobs[i])
+def _draw_next():
+    """Draw the next job of :data:`_forked` until none is left."""
+    jobs, counter = _forked
+    while True:
+        with counter.get_lock():
+            i = counter.value
+            counter.value += 1
+        if i >= len(jobs):
+            return
+        _draw(jobs[i])
 
 
 def _quiet_child():
