@@ -118,7 +118,9 @@ def test_cli_killed_midway_resumes_to_the_same_numbers(tmp_path):
                             start_new_session=True)
     chunks, deadline = killed / "chunks", time.monotonic() + 60
     try:
-        while len(list(chunks.glob("chunk-*.parquet"))) < 10:
+        # a chunk is done once its sidecar is written, after its parquet file: waiting
+        # for 10 parquet files raced with the 10th sidecar (9 done at the kill)
+        while len(list(chunks.glob("chunk-*.sha256"))) < 10:
             assert proc.poll() is None, f"finished before it was killed: {proc.stderr.read()}"
             assert time.monotonic() < deadline, "no chunk files after 60 s"
             time.sleep(0.01)
