@@ -296,3 +296,18 @@ def test_reliability_with_dependence_mc_form_and_subset_agree(tmp_path):
     assert 0.5 < form_dep.p_f / mc.p_f < 2.0
     point = pd.read_csv(tmp_path / "mc" / "design_point.csv").set_index("parameter")
     assert 22000 <= point.loc["F0", "x_star"] <= 33000 and 8.87 <= point.loc["B", "x_star"] <= 13.3
+
+
+def test_sobol_with_dependence_reports_the_realised_rank_correlations(tmp_path):
+    text = spart_study("sobol", "[sobol]\nN = 256\nconvergence = false\nnum_resamples = 50",
+                       group="soil", outputs='["L_tot"]')
+    res = run_study(write(tmp_path, text), out=tmp_path / "o", jobs=1, progress=False)
+    table = pd.read_csv(tmp_path / "o" / "rank_correlations.csv")
+    row = table.set_index(["input", "input_2"]).loc[("F0", "B")]
+    # every run of the Saltelli design: 256 base points x (2 groups + 2), second order
+    assert row.runs == 256 * 6 and row.spearman_target == 0.7
+    samples = pd.read_parquet(tmp_path / "o" / "samples.parquet", columns=["F0", "B"])
+    assert row.spearman_realised == pytest.approx(samples.F0.rank().corr(samples.B.rank()),
+                                                  abs=1e-12)
+    assert abs(row.spearman_realised - 0.7) < 0.05
+    assert "Dependent inputs" in (tmp_path / "o" / "report.md").read_text()

@@ -175,8 +175,10 @@ def _deterministic_band(runs):
 # -- sampling methods: sobol, morris, montecarlo -----------------------------------------
 
 def sobol_report(result):
-    """Sections of a Sobol' study: distributions, variants, indices, bands, run status."""
-    return _sampling_report(result, _sobol_indices)
+    """Sections of a Sobol' study: distributions, variants, indices, bands, run status,
+    and the realised rank correlations of [dependence]."""
+    from .given_data import rank_sections
+    return _sampling_report(result, _sobol_indices) + rank_sections(result)
 
 
 def morris_report(result):

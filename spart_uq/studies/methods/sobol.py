@@ -32,7 +32,10 @@ def analyse(study, folder, ev):
     # 2d + 2 runs that share coordinates
     from ..dependence import factors
     group = sobol_rows_per_base(len(factors(study)), study.settings["second_order"])
-    return _common.analyse_variant(study, folder, ev, indices=indices, group=group)
+    # the inputs' columns too where [dependence] asks for their realised rank correlations
+    columns = tuple(study.names) if study.dependence is not None else ()
+    return _common.analyse_variant(study, folder, ev, indices=indices, group=group,
+                                   columns=columns)
 
 
 def indices(study, data):
@@ -59,6 +62,9 @@ def indices(study, data):
     out = {"indices": pd.concat(idx, ignore_index=True)}
     if conv:
         out["convergence"] = pd.concat(conv, ignore_index=True)
+    if study.dependence is not None:   # over every run: Saltelli's matrices move whole groups
+        from ..dependence import rank_table
+        out["rank_correlations"] = rank_table(study, data)
     return out
 
 
