@@ -33,6 +33,7 @@ QUICK = {
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),
+    "test_config_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
