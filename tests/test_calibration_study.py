@@ -108,7 +108,7 @@ def test_run_writes_every_output_and_says_it_did_not_converge(calibrated, capsys
     assert summ.loc[0, "mean"] == pytest.approx(GOLDEN_F0_MEAN, rel=1e-9)
 
 
-GOLDEN_F0_MEAN = 26577.547840158186
+GOLDEN_F0_MEAN = 26546.537824428986
 
 
 @pytest.mark.slow

@@ -67,6 +67,35 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         must climb to V_opt (entry below V_opt with propellant).  Every check is
         made before any row is solved.
     """
+    values, codes, index = _solve_checked(inputs, spin, engine, v_opt, gravity, chunk_size)
+    frame = pd.DataFrame(values.T, columns=list(OUTPUTS), index=index, copy=False)
+    frame["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS))
+    return frame
+
+
+def simulate_arrays(inputs, *, spin="constant", engine="matched", v_opt="poncelet",
+                    gravity=True, chunk_size=CHUNK):
+    """:func:`simulate` without the result table: the same checks, the same numbers.
+
+    For callers that make many small calls (a calibration's sampler makes two a
+    step), where building and reading the DataFrame would cost more than the
+    rows.  Parameters as :func:`simulate`.
+
+    Returns
+    -------
+    dict of output -> (n,) float array [unit of the output], and ``status``,
+    an (n,) int8 array of codes into :data:`~.mission.STATUS` (0: 'ok').
+    Each array equals ``simulate(...)[k].to_numpy()`` bit for bit
+    (tests/test_calibration_speed.py).
+    """
+    values, codes, _ = _solve_checked(inputs, spin, engine, v_opt, gravity, chunk_size)
+    out = dict(zip(OUTPUTS, values))
+    out["status"] = codes
+    return out
+
+
+def _solve_checked(inputs, spin, engine, v_opt, gravity, chunk_size):
+    """(values (len(OUTPUTS), n), status codes (n,), index) of :func:`simulate`."""
     law, rule = _check_options(spin, engine, v_opt, gravity, chunk_size)
     cols, n, index = _broadcast(inputs)
     _check_values(cols, law, engine, given_I=_has_I(inputs))
@@ -95,9 +124,7 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         for row, k in enumerate(OUTPUTS):
             values[row, i:j] = res[k]
         codes[i:j] = res["status"]
-    frame = pd.DataFrame(values.T, columns=list(OUTPUTS), index=index, copy=False)
-    frame["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS))
-    return frame
+    return values, codes, index
 
 
 def _derive(cols, law):

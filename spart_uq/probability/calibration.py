@@ -20,7 +20,8 @@ import numpy as np
 from scipy.special import gammaln, ndtr
 
 from .. import model
-from ..numerics import INPUTS, OUTPUTS, simulate
+from ..numerics import INPUTS, OUTPUTS
+from ..numerics.simulate import simulate_arrays
 from .distributions import PARAMETERS, Distribution
 from .gain import GAS_INPUTS, spin_gain
 
@@ -289,10 +290,12 @@ def predict(problem: CalibrationProblem, theta):
     if problem.gain is not None and "G" in problem.observed:
         res = spin_gain(inputs, **problem.gain, **problem.model)
         ok = (res["status"].to_numpy() == "ok") & (res["twin_status"].to_numpy() == "ok")
-    else:
-        res = simulate({k: v for k, v in inputs.items() if k not in GAS_INPUTS}, **problem.model)
-        ok = res["status"].to_numpy() == "ok"
-    out = {o: res[o].to_numpy(float).reshape(m, n) for o in problem.observed}
+        res = {k: res[k].to_numpy(float) for k in problem.observed}
+    else:  # simulate's checks and numbers without its result table (2 calls a step)
+        res = simulate_arrays({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
+                              **problem.model)
+        ok = res["status"] == 0
+    out = {o: res[o].reshape(m, n) for o in problem.observed}
     out["ok"] = ok.reshape(m, n)
     return out
 
@@ -352,18 +355,28 @@ class LogPosterior:
         return lp
 
     def __call__(self, theta):
+        ll, lp = self.likelihood_and_prior(theta)
+        return lp + ll
+
+    def log_likelihood(self, theta):
+        """(m,) log-likelihood alone; -inf where the prior density is 0 or an input
+        leaves its range (no model run there), as in the posterior."""
+        return self.likelihood_and_prior(theta)[0]
+
+    def likelihood_and_prior(self, theta):
+        """((m,) log-likelihood, (m,) log-prior), counted as one evaluation."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         lp = self.log_prior(theta)
         live = np.isfinite(lp)
+        ll = np.full(theta.shape[0], -np.inf)
         self.n_evals += theta.shape[0]
         self.n_outside += int((~live).sum())
         if live.any():
             sel = theta[live]
-            ll = log_likelihood(self.problem, sel, predict(self.problem, sel))
+            ll[live] = log_likelihood(self.problem, sel, predict(self.problem, sel))
             self.n_rows += sel.shape[0] * self.problem.n_tests
-            self.n_failed += int((~np.isfinite(ll)).sum())
-            lp[live] += ll
-        return lp
+            self.n_failed += int((~np.isfinite(ll[live])).sum())
+        return ll, lp
 
     def counts(self):
         """The counters as a dict, for the report."""

@@ -160,6 +160,103 @@ def emcee_random_state(seed):
     return np.random.RandomState(np.random.MT19937(ss)).get_state()
 
 
+# -- the moves ---------------------------------------------------------------------------
+
+#: The ensemble moves a calibration may use ([calibration] moves), by name.
+MOVES = ("independence", "de", "de-snooker", "stretch", "kde")
+
+
+def make_moves(name):
+    """emcee's moves for ``name`` of :data:`MOVES`.
+
+    'independence' (:func:`independence_move`) proposes from a Student t fitted to
+    the other half of the ensemble; 'de' is differential evolution (ter Braak
+    2006; Nelson et al. 2013); 'de-snooker' mixes it half and half with the
+    snooker update of ter Braak and Vrugt (2008) (:func:`snooker_move`);
+    'stretch' is emcee's default, Goodman and Weare's stretch move; 'kde'
+    proposes from a kernel density estimate of the other half.  Each draws only
+    from the sampler's own generator, so the chain stays seeded.
+
+    Raises ValueError naming the allowed values.
+    """
+    import emcee
+    mv = emcee.moves
+    table = {"independence": independence_move,
+             "stretch": lambda: mv.StretchMove(),
+             "de-snooker": lambda: [(mv.DEMove(), 0.5), (snooker_move(), 0.5)],
+             "de": lambda: mv.DEMove(),
+             "kde": lambda: mv.KDEMove()}
+    if name not in table:
+        raise ValueError(f"calibration.moves: must be one of {', '.join(MOVES)}; got {name!r}")
+    return table[name]()
+
+
+def independence_move(nu=5.0, scale=1.0):
+    """An independence Metropolis-Hastings move for emcee, fitted to the ensemble.
+
+    While one half of the walkers moves, the other half is held (emcee's red-blue
+    scheme), so a proposal fitted to it is a fixed proposal for the moving half:
+    each walker proposes a multivariate Student t draw (``nu`` degrees of
+    freedom, the held half's mean and ``scale`` x its covariance), whatever its
+    own position, with the Hastings factor log q(x) - log q(x').  Where the
+    posterior is near to a (heavy-tailed) normal, one accepted proposal forgets
+    the walker's past, and tau falls to tens of steps; where it is not, the
+    acceptance falls and the convergence rule says so.  The held half needs more
+    points than parameters for a covariance of full rank: a study's walkers are
+    at least 2 (d + 2) with these moves.
+    """
+    from emcee.moves.red_blue import RedBlueMove
+
+    class IndependenceMove(RedBlueMove):
+        def get_proposal(self, s, c, random):
+            c = np.concatenate(c, axis=0)
+            ns, d = s.shape
+            m = c.mean(axis=0)
+            cov = np.cov(c.T).reshape(d, d) * scale**2
+            try:
+                L = np.linalg.cholesky(cov + 1e-12 * np.trace(cov) / d * np.eye(d))
+            except np.linalg.LinAlgError:  # a collapsed half: stay (a valid, null move)
+                return s.copy(), np.zeros(ns)
+            e = random.randn(ns, d)
+            g = random.chisquare(nu, size=ns)
+            q = m + (e @ L.T) / np.sqrt(g / nu)[:, None]
+
+            def log_q(x):
+                y = np.linalg.solve(L, (x - m).T).T
+                return -0.5 * (nu + d) * np.log1p((y * y).sum(axis=1) / nu)
+            return q, log_q(s) - log_q(q)
+
+    return IndependenceMove()
+
+
+def snooker_move(gamma=1.7):
+    """ter Braak and Vrugt's (2008) snooker update as an emcee move, vectorised.
+
+    For each walker x of the half being moved, three distinct walkers z, z1, z2
+    of the other half are drawn; x moves along the line through z by gamma times
+    the projection of z1 - z2 on it, with the Hastings factor
+    (d - 1) log(|x' - z| / |x - z|).  emcee 3.1.6's own DESnookerMove does not
+    normalise that direction and halves the factor (fixed upstream in emcee's
+    pull request 531, not released), and it splits the ensemble in four, which
+    costs four model calls a step instead of two.
+    """
+    from emcee.moves.red_blue import RedBlueMove
+
+    class SnookerMove(RedBlueMove):
+        def get_proposal(self, s, c, random):
+            c = np.concatenate(c, axis=0)
+            ns, d = s.shape
+            pick = np.argsort(random.rand(ns, c.shape[0]), axis=1)[:, :3]
+            z, z1, z2 = c[pick[:, 0]], c[pick[:, 1]], c[pick[:, 2]]
+            delta = s - z
+            norm = np.linalg.norm(delta, axis=1)
+            u = delta / norm[:, None]
+            q = s + u * (gamma * np.sum(u * (z1 - z2), axis=1))[:, None]
+            return q, (d - 1.0) * (np.log(np.linalg.norm(q - z, axis=1)) - np.log(norm))
+
+    return SnookerMove()
+
+
 # -- convergence -------------------------------------------------------------------------
 
 def burn_in(positions):
@@ -184,19 +281,33 @@ def _arviz():
     return arviz
 
 
-def diagnose(names, positions, burn, target_ess):
+def diagnose(names, positions, burn, target_ess, *, full=True):
     """(table, converged): tau, r_hat, ess_bulk, ess_tail, mcse_mean, mcse_sd per
-    parameter on positions[burn:], and whether the convergence rule holds."""
-    az = _arviz()
+    parameter on positions[burn:], and whether the convergence rule holds.
+
+    With ``full=False`` the criteria are computed in order of cost (tau, then
+    R-hat, then the rest) and the first that fails ends it, the later columns
+    left NaN: the verdict is the same, and a long chain far from convergence
+    is not ranked three times over at every check.
+    """
     kept = positions[burn:]
+    d = len(names)
+    nan = np.full(d, np.nan)
+    table = pd.DataFrame({"parameter": list(names), "tau": _tau(kept), "r_hat": nan,
+                          "ess_bulk": nan, "ess_tail": nan, "mcse_mean": nan, "mcse_sd": nan})
+    table["steps_over_tau"] = kept.shape[0] / table["tau"]
+    if not full and not (table["steps_over_tau"] >= TAU_FACTOR).all():
+        return table, False
+    az = _arviz()
     ds = az.convert_to_dataset({k: kept[:, :, j].T for j, k in enumerate(names)})
     get = lambda f, **kw: f(ds, **kw).to_array().to_numpy()  # noqa: E731
-    table = pd.DataFrame({
-        "parameter": list(names), "tau": _tau(kept),
-        "r_hat": get(az.rhat, method="rank"), "ess_bulk": get(az.ess, method="bulk"),
-        "ess_tail": get(az.ess, method="tail"), "mcse_mean": get(az.mcse, method="mean"),
-        "mcse_sd": _mcse_sd(kept)})
-    table["steps_over_tau"] = kept.shape[0] / table["tau"]
+    table["r_hat"] = get(az.rhat, method="rank")
+    if not full and not (table["r_hat"] < RHAT_MAX).all():
+        return table, False
+    table["ess_bulk"] = get(az.ess, method="bulk")
+    table["ess_tail"] = get(az.ess, method="tail")
+    table["mcse_mean"] = get(az.mcse, method="mean")
+    table["mcse_sd"] = _mcse_sd(kept)
     ok = ((table["steps_over_tau"] >= TAU_FACTOR) & (table["r_hat"] < RHAT_MAX)
           & (table["ess_bulk"] >= target_ess))
     return table, bool(ok.all())
@@ -205,7 +316,7 @@ def diagnose(names, positions, burn, target_ess):
 # -- the run -------------------------------------------------------------------------------
 
 def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=None,
-              fingerprint=None, progress=True, desc="calibration", to_x=None):
+              fingerprint=None, progress=True, desc="calibration", to_x=None, moves="stretch"):
     """Run emcee from ``initial`` until the convergence rule holds or ``max_steps``.
 
     Parameters
@@ -223,6 +334,8 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
     to_x : callable, optional -- maps the sampler's coordinates (e.g. the normal
         scores of :class:`PriorTransform`) to the parameters: the diagnostics and
         the returned positions are in those; the checkpoint keeps the sampler's.
+    moves : str or emcee moves -- a name of :data:`MOVES` (:func:`make_moves`), or
+        emcee's own move objects.
 
     Returns
     -------
@@ -242,7 +355,8 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
         walkers, d = pos.shape[1:]
         state = emcee.State(pos[-1], log_prob=lp[-1], random_state=rstate)
     resumed = pos.shape[0]
-    sampler = emcee.EnsembleSampler(walkers, d, logpost, vectorize=True)
+    sampler = emcee.EnsembleSampler(walkers, d, logpost, vectorize=True,
+                                    moves=make_moves(moves) if isinstance(moves, str) else moves)
     bar = _bar(progress, max_steps, resumed, desc)
     parts_pos, parts_lp = [pos], [lp]
     n = resumed
@@ -268,6 +382,8 @@ def run_chain(logpost, names, initial, *, seed, max_steps, target_ess, folder=No
     finally:
         bar.close()
     x = to_x(pos)
+    if n and not converged:  # the checks stopped at the first failed criterion
+        table, _ = diagnose(names, x, burn, target_ess)
     return Chain(tuple(names), x, lp, acc, burn, converged, table, resumed,
                  None if x is pos else pos)
 
@@ -286,7 +402,7 @@ def _mcse_sd(kept):
 
 def _check(names, pos, target_ess):
     burn = burn_in(pos)
-    table, ok = diagnose(names, pos, burn, target_ess)
+    table, ok = diagnose(names, pos, burn, target_ess, full=False)
     return ok, burn, table
 
 
@@ -384,17 +500,18 @@ class PriorTransform:
 
     def to_x(self, z):
         """(..., d) normal scores -> (..., d) parameter values."""
-        from scipy.special import ndtr
         z = np.asarray(z, dtype=float)
-        u = ndtr(z)
-        return np.stack([p.ppf(u[..., j].ravel()).reshape(u.shape[:-1])
-                         for j, p in enumerate(self.priors)], axis=-1)
+        return np.stack([_from_score(p, z[..., j]) for j, p in enumerate(self.priors)],
+                        axis=-1)
 
     def __call__(self, z):
         z = np.atleast_2d(np.asarray(z, dtype=float))
         x = self.to_x(z)
-        with np.errstate(invalid="ignore"):
-            ll = self.logpost(x) - self.logpost.log_prior(x)
+        if hasattr(self.logpost, "log_likelihood"):  # not log p - log prior: exact, cheaper
+            ll = self.logpost.log_likelihood(x)
+        else:
+            with np.errstate(invalid="ignore"):
+                ll = self.logpost(x) - self.logpost.log_prior(x)
         ll = np.where(np.isnan(ll), -np.inf, ll)
         return ll - 0.5 * (z * z).sum(axis=1)
 
@@ -406,3 +523,18 @@ class PriorTransform:
         """N(0, 1) for each score, for :func:`start_walkers`."""
         from .distributions import Distribution
         return tuple(Distribution("normal", (0.0, 1.0)) for _ in self.priors)
+
+
+def _from_score(dist, z):
+    """x of normal score z for one prior: closed forms for the normal laws (no
+    round trip through Phi and its inverse: ~50 us a call, twice a step), the
+    quantile function of Phi(z) for the others."""
+    from scipy.special import ndtr
+
+    from .distributions import PARAMETERS
+    p = dict(zip(PARAMETERS[dist.name], dist.params))
+    if dist.name == "normal":
+        return p["mean"] + p["sd"] * z
+    if dist.name == "lognormal":
+        return np.exp(p["mu"] + p["sigma"] * z)
+    return dist.ppf(ndtr(z).ravel()).reshape(z.shape)

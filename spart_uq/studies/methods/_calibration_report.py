@@ -84,7 +84,8 @@ def _convergence(result, c, prefix, tag):
     ch = c["chain"]
     n = c["counts"]
     text = [_convergence_sentence(ch),
-            f"{ch.positions.shape[1]} walkers, {ch.steps} steps"
+            f"{ch.positions.shape[1]} walkers, moves {result.study.settings['moves']!r}, "
+            f"{ch.steps} steps"
             + (f" ({ch.resumed_at} resumed from the checkpoint)" if ch.resumed_at else "")
             + f", burn-in {ch.burn} steps (3 x the largest tau, at most half), acceptance "
             f"fraction {ch.acceptance:.2f}.",
@@ -145,8 +146,10 @@ def _predictive(c, prefix, tag):
 def _is(c, tag):
     ess, n, verdict = c["is"]
     return Section(f"Importance-sampling check{tag}",
-                   f"{verdict} The prior draws are weighted by their likelihood; the ESS is "
-                   "Kish's, (sum w)^2 / sum w^2.",
+                   f"{verdict} The ESS is Kish's, (sum w)^2 / sum w^2; the table's "
+                   "`estimate` says which estimate it is: `prior` (the prior draws weighted "
+                   "by their likelihood) or `adaptive` (population Monte Carlo, where the "
+                   "prior draws' ESS is below 100).",
                    tables=[("MCMC against importance sampling (`is_check.csv`); z: difference "
                             "over the combined Monte Carlo error.", c["tables"]["is_check"])])
 

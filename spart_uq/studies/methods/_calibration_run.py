@@ -46,7 +46,8 @@ def run_variant(study, name, mdl, gain, folder, result, opts, check):
     # emcee walks the priors' normal scores (mcmc.PriorTransform): no hard walls
     zpost = mcmc.PriorTransform(logpost, problem.priors)
     fp = {"study_sha256": study.fingerprint(), "variant": name, "model": mdl, "gain": gain,
-          "seed": study.seed, "walkers": s["walkers"], "coordinates": "normal scores"}
+          "seed": study.seed, "walkers": s["walkers"], "coordinates": "normal scores",
+          "moves": s["moves"]}
     t = time.perf_counter()
     try:
         chain = mcmc.run_chain(
@@ -55,7 +56,7 @@ def run_variant(study, name, mdl, gain, folder, result, opts, check):
                                        seed=study.seed),
             seed=study.seed, max_steps=s["max_steps"], target_ess=s["target_ess"],
             folder=folder / "chain", fingerprint=fp, progress=opts.get("progress", True),
-            desc=f"{study.name}:{name}", to_x=zpost.to_x)
+            desc=f"{study.name}:{name}", to_x=zpost.to_x, moves=s["moves"])
     except mcmc.CheckpointMismatch as e:
         raise StaleRunError(str(e)) from None
     except OSError as e:
@@ -69,13 +70,13 @@ def run_variant(study, name, mdl, gain, folder, result, opts, check):
               "predictive": predictive_table(problem, post, frame, study.seed)}
     if check:
         t = time.perf_counter()
-        tables["is_check"], ess, n = is_check(problem, tables["posterior_summary"], study.seed,
-                                             opts)
+        tables["is_check"], ess, n, how = is_check(problem, tables["posterior_summary"],
+                                                  study.seed, opts)
         result.timings[f"{name}: importance check [s]"] = time.perf_counter() - t
     out = {"chain": chain, "problem": problem, "frame": frame, "posterior": post,
            "counts": logpost.counts(), "tables": tables, "folder": folder}
     if check:
-        out["is"] = (ess, n, importance.verdict(tables["is_check"], ess, n))
+        out["is"] = (ess, n, importance.verdict(tables["is_check"], ess, n, how))
     out["prior_draws"] = prior_draws(problem, study.seed)
     return out
 
@@ -148,14 +149,33 @@ def _label(frame, i):
 
 
 def is_check(problem, summary, seed, opts):
-    """The importance-sampling check's table, its ESS and its number of prior draws."""
+    """The importance-sampling check: (table, ESS, draws, which estimate).
+
+    10^6 prior draws weighted by the likelihood; where they are worth fewer than
+    importance.MIN_ESS draws (a posterior narrow against its priors), the adaptive
+    stage (population Monte Carlo fitted to those draws, still without the chain)
+    gives the estimate, and the table's ``estimate`` column says so."""
     logpost = cal.LogPosterior(problem)
     n = importance.MIN_SAMPLES
+    mapper = _mapper(opts.get("jobs"))
     x, logw = importance.importance_sample(logpost, problem.priors, n, seed=seed,
-                                           mapper=_mapper(opts.get("jobs")),
-                                           progress=opts.get("progress", True))
+                                           mapper=mapper, progress=opts.get("progress", True))
     table, ess = importance.compare(problem.names, summary, x, logw)
-    return table, ess, n
+    how = f"{n:,} prior draws weighted by their likelihood"
+    if ess < importance.MIN_ESS:
+        x, logw, rounds = importance.adaptive_sample(logpost, problem.priors, x, logw,
+                                                     seed=seed, mapper=mapper,
+                                                     progress=opts.get("progress", True))
+        prior_ess = ess
+        table, ess = importance.compare(problem.names, summary, x, logw)
+        n = len(x)
+        how = (f"adaptive importance sampling: the {importance.MIN_SAMPLES:,} prior draws were "
+               f"worth {prior_ess:.0f}, so a population Monte Carlo proposal fitted to their "
+               f"best {importance.ADAPT_TOP:,} and refitted {rounds - 1} times to its own "
+               f"weighted draws (a {importance.DEFENSIVE:.0%} share of the prior kept in it) "
+               f"gave these {n:,} draws")
+    table.insert(1, "estimate", "prior" if n == importance.MIN_SAMPLES else "adaptive")
+    return table, float(ess), n, how
 
 
 def _mapper(jobs):

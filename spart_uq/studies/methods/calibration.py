@@ -17,6 +17,9 @@ from pathlib import Path
 from . import Method
 
 SIGMA = "sigma_"
+#: emcee's moves by name: spart_uq.probability.mcmc.MOVES (not imported here: the
+#: study parser loads no numerical package); tests/test_calibration_speed.py checks it.
+MOVES = ("independence", "de", "de-snooker", "stretch", "kde")
 LABEL = "test"  # an optional column naming each test; not an input or an output
 
 
@@ -43,6 +46,10 @@ def parse(raw, study):
     if s["walkers"] < 2 * d:
         raise ValueError(f"calibration.walkers: must be >= 2 x the {d} parameters = {2 * d} "
                          f"(emcee's ensemble needs it); got {s['walkers']}")
+    if s["moves"] == "independence" and s["walkers"] < 2 * (d + 2):
+        raise ValueError(f"calibration.walkers: moves = 'independence' needs >= 2 x (the {d} "
+                         f"parameters + 2) = {2 * (d + 2)} walkers (each half fits a "
+                         f"covariance of full rank); got {s['walkers']}; or another moves")
     known = {k[len(SIGMA):]: float(v) for k, v in _data_table(raw).items() if k != "file"}
     s.update(data_file=str(path), data_sha256=hashlib.sha256(text.encode()).hexdigest(),
              sigma={o: (v if isinstance(v, str) else known.get(o, "column"))
@@ -194,11 +201,11 @@ def findings(result):
 
 METHOD = Method(
     name="calibration",
-    defaults={"likelihood": "normal", "nu": 4.0, "walkers": 32, "max_steps": 20000,
-              "target_ess": 2000, "thin": 1, "check": False},
-    design_keys=("likelihood", "nu", "walkers", "data_sha256", "sigma"),
+    defaults={"likelihood": "normal", "nu": 4.0, "walkers": 64, "moves": "independence",
+              "max_steps": 20000, "target_ess": 2000, "thin": 1, "check": False},
+    design_keys=("likelihood", "nu", "walkers", "moves", "data_sha256", "sigma"),
     sections=("data",),
-    choices={"likelihood": ("normal", "student_t")},
+    choices={"likelihood": ("normal", "student_t"), "moves": MOVES},
     ranges={"nu": (0, None), "walkers": (2, None), "max_steps": (1, None),
             "target_ess": (1, None), "thin": (1, None)},
     parse=parse, probe=probe, run=run, report=report, findings=findings,
