@@ -54,6 +54,28 @@ MC = [('method = "sobol"', 'method = "montecarlo"'), ("[sobol]\nN = 64", "[monte
 MORRIS = [('method = "sobol"', 'method = "morris"'), ("[sobol]\nN = 64", "[morris]")]
 TABLE1 = [('method = "sobol"', 'method = "table1"'), ("[sobol]\nN = 64", ""),
           ('outputs = ["L_tot"]', "")]
+B_INPUT = '\n[inputs.B]\ndist = "uniform"\nlow = 8.87\nhigh = 13.30\n'
+DEP = "\n[dependence]\nspearman = {{ {} }}\n"
+_EVENT = '[events.short]\noutput = "L_tot"\nmax = 115.0\n\n'
+
+
+def _method(name, outputs, section):
+    return [('method = "sobol"', f'method = "{name}"'),
+            ('outputs = ["L_tot"]', f"outputs = {outputs}"), ("[sobol]\nN = 64", section)]
+
+
+#: a valid reliability and design study, each edited below to break one rule
+_RELIABILITY = _method("reliability", '["L_tot", "short"]',
+                       _EVENT + '[reliability]\nevent = "short"\nmax_runs = 10000')
+_DESIGN = _method("design", '["L_tot", "reach"]',
+                  '[events.reach]\noutput = "L_tot"\nmin = 150.0\n\n[design]\n'
+                  'variable = "M_ch"\nvalues = [20.0, 30.0]\nevent = "reach"\ntarget = 0.9\n'
+                  'N = 1000')
+
+
+def _edited(edits, old, new):
+    """``edits`` with ``old`` replaced by ``new`` in the text they put in."""
+    return [(a, b.replace(old, new)) for a, b in edits]
 
 
 def study(edits=(), append="", words=()):
@@ -157,6 +179,41 @@ RULES = {
     "VARIANT-NAME": study([], '[[variants]]\nname = ""\n', ["variants[0].name", "letters"]),
     "VARIANT-NAME-UNIQUE": study([], '[[variants]]\nname = "base"\n',
                                  ["variants[0].name", "used twice"]),
+    "EVENT-KNOWN": study(_edited(_RELIABILITY, 'event = "short"', 'event = "long"'), "",
+                         ["reliability.event", "'long'", "events: short"]),
+    "EVENT-OUTPUT": study(_edited(_RELIABILITY, 'output = "L_tot"', 'output = "G"'), "",
+                          ["events.short.output", "'G'", "need one of them"]),
+    "EVENT-BOUNDS": study(_edited(_RELIABILITY, "max = 115.0", "max = 115.0\nmin = 200.0"), "",
+                          ["events.short", "min must be <= max"]),
+    "EVENT-BOUND-GIVEN": study(_edited(_RELIABILITY, "max = 115.0\n", ""), "",
+                               ["events.short", "give min and/or max"]),
+    "RELIABILITY-MAX-RUNS": study(_edited(_RELIABILITY, "max_runs = 10000", "max_runs = 10"), "",
+                                  ["reliability.max_runs", ">= 1000"]),
+    "DESIGN-TARGET": study(_edited(_DESIGN, "target = 0.9", "target = 1.5"), "",
+                           ["design.target", "(0, 1)"]),
+    "DESIGN-VALUES-DISTINCT": study(_edited(_DESIGN, "[20.0, 30.0]", "[20.0, 20.0]"), "",
+                                    ["design.values", "distinct"]),
+    "DESIGN-VALUES-RANGE": study(_edited(_DESIGN, "[20.0, 30.0]",
+                                         "{ low = 30.0, high = 20.0, n = 5 }"), "",
+                                 ["design.values", "low must be < high"]),
+    "DESIGN-VARIABLE-FREE": study(_DESIGN, "[fixed]\nM_ch = 25.0\n",
+                                  ["design.variable", "[fixed]"]),
+    "DESIGN-VALUE-VALID": study(_edited(_DESIGN, "[20.0, 30.0]", "[20.0, 900.0]"), "",
+                                ["design.values", "M_ch = 900", "below M0"]),
+    "DEPENDENCE-INPUT": study(MC, B_INPUT + DEP.format('"F0,mu0" = 0.5'),
+                              ['dependence.spearman."F0,mu0"', "'mu0' is not an uncertain"]),
+    "DEPENDENCE-RANGE": study(MC, B_INPUT + DEP.format('"F0,B" = 1.5'),
+                              ["[-1, 1]", "got 1.5"]),
+    "DEPENDENCE-NOT-ONE": study(MC, B_INPUT + DEP.format('"F0,B" = 1.0'),
+                                ["F0,B = 1", "a function of the other"]),
+    "DEPENDENCE-PAIR-ONCE": study(MC, B_INPUT + DEP.format('"F0,B" = 0.5, "B,F0" = 0.4'),
+                                  ['"B,F0"', "given twice"]),
+    "DEPENDENCE-CONSISTENT": study(
+        MC, B_INPUT + '\n[inputs.b]\ndist = "uniform"\nlow = 0.1\nhigh = 0.3\n'
+        + DEP.format('"F0,B" = 0.9, "F0,b" = 0.9, "B,b" = -0.9'),
+        ["F0, B, b", "not consistent", "positive definite"]),
+    "DEPENDENCE-METHOD": study(MORRIS, B_INPUT + DEP.format('"F0,B" = 0.5'),
+                               ["method 'morris' does not take dependent inputs"]),
     "TRIAL-RUN": ("special",),
     "CLI-EXIT-2": ("special",),
     "SIM-INPUT-KNOWN": sim(lambda: simulate({"depth": 3.0}), ValueError, ["depth", "allowed"]),

@@ -68,7 +68,9 @@ def parse(raw, study):
     if study.method not in DEPENDENCE:
         why = REFUSED.get(study.method, "it assumes independent inputs")
         raise ValueError(f"dependence: method {study.method!r} does not take dependent inputs: "
-                         f"{why}; methods that do: montecarlo, shapley, sobol (within one group)")
+                         f"{why}; methods that do: "
+                         + ", ".join(m + (" (within one group)" if DEPENDENCE[m] != "any" else "")
+                                     for m in sorted(DEPENDENCE)))
     extra = sorted(set(dep) - {"spearman", "matrix", "names"})
     if extra:
         raise ValueError(f"dependence.{extra[0]}: unknown key; allowed: spearman, or matrix "
