@@ -2,6 +2,7 @@
 reading the runs back, and the summary, status and band tables."""
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -60,20 +61,39 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
 
     The base variant writes into the output folder, the others into
     ``variants/<name>/``.  ``result.timings`` gets each variant's model runs and
-    analysis, and their totals ``model [s]`` and ``analysis [s]``.
+    analysis, and their totals ``model [s]`` and ``analysis [s]``.  A variant's
+    analysis runs in a thread beside the next variant's model runs, while this
+    process would only wait for its workers (not for the last variant, nor above
+    :data:`OVERLAP_RUNS` runs, whose analysis memory should not add to the
+    workers'); the tables are written and recorded in the variants' order.
     """
     _import_report_modules()
+    pending = None
     for k, (name, mdl, gain) in enumerate(study.variants):
         folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
-        run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source,
-                    columns, last=k == len(study.variants) - 1)
+        last = k == len(study.variants) - 1
+        ev = model_runs(study, name, mdl, gain, folder, result, opts, design, source, columns,
+                        last)
+        if pending is not None:
+            record_variant(study, result, *pending.result())
+        job = _Analysis(study, name, mdl, gain, folder, ev, analyse)
+        if last or ev.n_runs > OVERLAP_RUNS:
+            job.run()
+            record_variant(study, result, *job.result())
+            pending = None
+        else:
+            pending = job.start()
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
 
 
-def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, source=None,
-                columns=(), last=False):
+OVERLAP_RUNS = 2_000_000   # runs of a variant whose analysis may overlap the next model runs
+
+
+def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None, columns=(),
+               last=False):
+    """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator."""
     n_design = (design.shape[0] if design is not None else
                 source.n_rows if source is not None else study.settings["N"])
     ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
@@ -92,9 +112,41 @@ def run_variant(study, name, mdl, gain, folder, result, opts, design, analyse, s
         result.runs[name] = stats
     if last and stats.backend == "loky":
         end_workers()   # the analysis's peak memory without the idle workers'
-    t = time.perf_counter()
-    tables = analyse(study, folder, ev)
-    result.timings[f"{name}: analysis [s]"] = time.perf_counter() - t
+    return ev
+
+
+class _Analysis:
+    """``analyse(study, folder, ev)`` of one variant, here or in a thread."""
+
+    def __init__(self, study, name, mdl, gain, folder, ev, analyse):
+        self.args = (study, folder, ev)
+        self.variant = (name, mdl, gain, folder, ev)
+        self.analyse, self.out, self.error, self.thread = analyse, None, None, None
+
+    def run(self):
+        t = time.perf_counter()
+        try:
+            self.out = (self.analyse(*self.args), time.perf_counter() - t)
+        except BaseException as e:   # raised in the caller's thread, by result()
+            self.error = e
+
+    def start(self):
+        self.thread = threading.Thread(target=self.run, name="analysis", daemon=True)
+        self.thread.start()
+        return self
+
+    def result(self):
+        """(name, mdl, gain, folder, ev, tables, seconds), or the analysis's error."""
+        if self.thread is not None:
+            self.thread.join()
+        if self.error is not None:
+            raise self.error
+        return (*self.variant, *self.out)
+
+
+def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds):
+    """A variant's tables written to ``folder`` and recorded in ``result``."""
+    result.timings[f"{name}: analysis [s]"] = seconds
     t = time.perf_counter()
     for key, df in tables.items():
         write_csv(df, folder / f"{key}.csv")

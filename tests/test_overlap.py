@@ -1,0 +1,73 @@
+"""A variant's analysis beside the next variant's model runs (studies/methods/_common.py)."""
+from __future__ import annotations
+
+import threading
+import textwrap
+
+import pytest
+
+from spart_uq.studies import run_study
+from spart_uq.studies.methods import _common, montecarlo
+
+STUDY = textwrap.dedent("""
+    [study]
+    name = "overlap"
+    method = "montecarlo"
+    seed = 3
+    outputs = ["L_tot", "G"]
+    [scenario]
+    row = 2
+    [montecarlo]
+    N = 400
+    [run]
+    chunk_rows = 100
+    [inputs.B]
+    dist = "uniform"
+    low = 8.87
+    high = 13.30
+    [[variants]]
+    name = "twin_same_law"
+    gain.twin_drag = "same_law"
+    [[variants]]
+    name = "dynamic"
+    model.spin = "dynamic"
+    """)
+
+
+def _run(tmp_path, name, monkeypatch, analyse):
+    monkeypatch.setattr(montecarlo, "analyse", analyse)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(STUDY)
+    return run_study(path, out=tmp_path / name, jobs=1, progress=False)
+
+
+def test_every_variant_but_the_last_is_analysed_in_a_thread(tmp_path, monkeypatch):
+    where, original = {}, montecarlo.analyse
+
+    def analyse(study, folder, ev):
+        where[folder.name] = threading.current_thread().name
+        return original(study, folder, ev)
+    res = _run(tmp_path, "o", monkeypatch, analyse)
+    assert where == {"o": "analysis", "twin_same_law": "analysis", "dynamic": "MainThread"}
+    assert [v[0] for v in res.variants] == ["base", "twin_same_law", "dynamic"]  # file order
+    for name in ("twin_same_law", "dynamic"):
+        assert (tmp_path / "o" / "variants" / name / "summary.csv").is_file()
+
+
+def test_the_overlapped_tables_are_the_sequential_ones(tmp_path, monkeypatch):
+    overlapped = _run(tmp_path, "a", monkeypatch, montecarlo.analyse)
+    monkeypatch.setattr(_common, "OVERLAP_RUNS", 0)   # every analysis in the main thread
+    sequential = _run(tmp_path, "b", monkeypatch, montecarlo.analyse)
+    for key in ("summary", "twin_same_law/summary", "dynamic/summary"):
+        assert overlapped.tables[key].equals(sequential.tables[key]), key
+
+
+def test_an_error_in_a_threaded_analysis_reaches_the_caller(tmp_path, monkeypatch):
+    original = montecarlo.analyse
+
+    def analyse(study, folder, ev):
+        if folder.name == "o":
+            raise ZeroDivisionError("the base variant's analysis")
+        return original(study, folder, ev)
+    with pytest.raises(ZeroDivisionError, match="base variant"):
+        _run(tmp_path, "o", monkeypatch, analyse)
