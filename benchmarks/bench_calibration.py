@@ -123,20 +123,21 @@ def main():
         ch, total, t_start, t_checks, lp = converge(study, problem, name, walkers,
                                                     args.max_steps or s["max_steps"])
         rate = report_chain(name, walkers, ch, total, t_start, t_checks, lp)
-        first = first or ch
+        first = first or (name, ch, rate)
     big = {k: np.tile(v, 5000) for k, v in problem.tests.items()}
     t2 = time.perf_counter()
     simulate({**big, **{k: problem.priors[j].ppf([0.5])[0]
                         for j, k in enumerate(problem.model_names)}}, **problem.model)
     bare = big["M0"].size / (time.perf_counter() - t2)
-    print(f"simulate on one call of {big['M0'].size:,} rows: {bare:,.0f} runs/s; the last "
-          f"sampler reaches {rate / bare:.3f} of it")
+    print(f"simulate on one call of {big['M0'].size:,} rows: {bare:,.0f} runs/s; the sampler "
+          f"with {first[0]} reaches {first[2] / bare:.3f} of it")
     if not args.no_check:
-        check(study, problem, first, args.jobs)
+        check(study, problem, first[1], args.jobs)
 
 
 def check(study, problem, ch, jobs):
-    summ = runmod.summary_table(problem, ch, runmod.posterior_table(ch, 1))
+    summ = runmod.summary_table(problem, ch,
+                                runmod.posterior_table(ch, 1, cal.LogPosterior(problem)))
     t3 = time.perf_counter()
     table, ess, n, how = runmod.is_check(problem, summ, study.seed,
                                          {"jobs": jobs, "progress": False})

@@ -88,6 +88,38 @@ def sim(call, exc, words):
     return ("simulate", call, exc, list(words))
 
 
+#: A calibration study and its data file (the calibration cases need both on disk).
+CAL_BASE = """
+[study]
+name = "c"
+method = "calibration"
+seed = 1
+outputs = ["L_tot"]
+
+[data]
+file = "tests.csv"
+sigma_L_tot = 1.0
+
+[calibration]
+max_steps = 10
+
+[inputs.F0]
+dist = "uniform"
+low = 20000.0
+high = 34000.0
+"""
+CAL_CSV = "M0,V_ent,L_tot\n300,300,50\n450,320,160\n"
+CAL_B = '\n[inputs.B]\ndist = "uniform"\nlow = 8.0\nhigh = 14.0\n'
+T_PS = [('outputs = ["L_tot"]', 'outputs = ["L_tot", "T_ps"]'),
+        ("sigma_L_tot = 1.0", "sigma_L_tot = 1.0\nsigma_T_ps = 0.1")]
+
+
+def calib(edits=(), append="", csv=CAL_CSV, words=()):
+    """A calibration case: replacements on CAL_BASE, text appended, the data file's
+    text, words of the message."""
+    return ("calib", list(edits), append, csv, list(words))
+
+
 #: rule id (docs/validation.md) -> a case that breaks that rule
 RULES = {
     "FILE-READ": ("special",),
@@ -214,6 +246,29 @@ RULES = {
         ["F0, B, b", "not consistent", "positive definite"]),
     "DEPENDENCE-METHOD": study(MORRIS, B_INPUT + DEP.format('"F0,B" = 0.5'),
                                ["method 'morris' does not take dependent inputs"]),
+    "CALIB-DATA-FILE": calib([('file = "tests.csv"', 'file = "missing.csv"')], words=[
+        "data.file", "cannot read", "missing.csv"]),
+    "CALIB-DATA-ROWS": calib(csv="M0,V_ent,L_tot\n", words=["data.file", "no data rows"]),
+    "CALIB-DATA-COLUMN": calib(csv="M0,V_ent,colour,L_tot\n300,300,1,50\n", words=[
+        "data.file", "column 'colour' is neither an input of simulate nor an observed output"]),
+    "CALIB-DATA-NUMBER": calib(csv="M0,V_ent,L_tot\n300,300,50\n310,300,abc\n", words=[
+        "row 2, column L_tot: 'abc' is not a number"]),
+    "CALIB-DATA-OBSERVED": calib(T_PS, csv="M0,V_ent,L_tot,T_ps\n300,300,50,1.0\n310,300,,\n",
+                                 words=["data: test 2 has no observation of L_tot, T_ps"]),
+    "CALIB-SIGMA": calib([("sigma_L_tot = 1.0", "sigma_L_tot = -1.0")], words=[
+        "data.sigma_L_tot: test 1: a measurement error must be a number > 0"]),
+    "CALIB-OUTPUT": calib([('outputs = ["L_tot"]', 'outputs = ["L_twin"]'),
+                           ("sigma_L_tot = 1.0", "")],
+                          words=["study.outputs: 'L_twin' cannot be observed", "G"]),
+    "CALIB-DATA-RANGE": calib(csv="M0,V_ent,L_tot\n300,-5,50\n", words=["data.V_ent: test 1"]),
+    "CALIB-WALKERS": calib([("max_steps = 10", "max_steps = 10\nwalkers = 3")], CAL_B, words=[
+        "calibration.walkers: must be >= 2 x the 2 parameters = 4"]),
+    "CALIB-WALKERS-INDEPENDENCE": calib([("max_steps = 10", "max_steps = 10\nwalkers = 6")], CAL_B,
+                                        words=["calibration.walkers: moves = 'independence' "
+                                               "needs >= 2 x (the 2 parameters + 2) = 8"]),
+    "CALIB-MOVES": calib([("max_steps = 10", 'max_steps = 10\nmoves = "walk"')], words=[
+        "calibration.moves: must be one of independence, de, de-snooker, stretch, kde; "
+        "got 'walk'"]),
     "TRIAL-RUN": ("special",),
     "CLI-EXIT-2": ("special",),
     "SIM-INPUT-KNOWN": sim(lambda: simulate({"depth": 3.0}), ValueError, ["depth", "allowed"]),
@@ -238,6 +293,7 @@ RULES = {
                             ["'R'", "below V_opt"]),
 }
 STUDY_RULES = [r for r, case in RULES.items() if case[0] == "study"]
+CALIB_RULES = [r for r, case in RULES.items() if case[0] == "calib"]
 SIM_RULES = [r for r, case in RULES.items() if case[0] == "simulate"]
 
 
@@ -361,3 +417,42 @@ def test_every_study_rule_breaks_only_its_own_rule():
     texts = {rule: bad_text(rule) for rule in STUDY_RULES}
     assert all(t != BASE for t in texts.values())
     assert np.unique(list(texts.values())).size == len(texts)
+
+
+def calib_files(rule, folder):
+    """The study file and data file of a calibration case, written in ``folder``."""
+    _, edits, appended, csv, _ = RULES[rule]
+    text = CAL_BASE
+    for old, new in edits:
+        assert text.count(old) == 1, (rule, old)
+        text = text.replace(old, new)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "tests.csv").write_text(csv, encoding="utf-8")
+    path = folder / "cal.toml"
+    path.write_text(text + appended, encoding="utf-8")
+    return path
+
+
+def test_the_calibration_base_is_valid(tmp_path):
+    path = tmp_path / "cal.toml"
+    (tmp_path / "tests.csv").write_text(CAL_CSV, encoding="utf-8")
+    path.write_text(CAL_BASE, encoding="utf-8")
+    load_study(path)
+
+
+@pytest.mark.parametrize("rule", CALIB_RULES)
+def test_calibration_rule(rule, tmp_path, capsys):
+    """One line naming the file and the field, from the parser and the command line
+    (exit status 2, nothing written)."""
+    path = calib_files(rule, tmp_path / "s")
+    with pytest.raises(StudyError) as info:
+        load_study(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: ") and "\n" not in msg, msg
+    for word in RULES[rule][4]:
+        assert word in msg, f"{rule}: {word!r} not in {msg!r}"
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"spart-uq: error: {msg}\n", err
+    assert not out.exists()

@@ -270,7 +270,8 @@ def burn_in(positions):
 
 def _tau(positions):
     import emcee
-    return emcee.autocorr.integrated_time(positions, c=5, tol=0, quiet=True)
+    with np.errstate(invalid="ignore"):  # a walker not yet moved: NaN, never "converged"
+        return emcee.autocorr.integrated_time(positions, c=5, tol=0, quiet=True)
 
 
 def _arviz():
