@@ -35,6 +35,7 @@ TARGETS = {
                      "spart_uq/probability/distributions.py", "spart_uq/probability/gain.py"],
                     ["tests/test_golden.py", "tests/test_summary.py", "tests/test_gain.py",
                      "tests/test_probability_pins.py", "tests/test_validation_rules.py",
+                     "tests/test_analysis_pins.py", "tests/test_gain_pins.py",
                      "-m", "not slow"]),
     "sobol_analysis": (["spart_uq/probability/sobol_analysis.py",
                         "spart_uq/probability/sobol_asymptotic.py"],

@@ -34,6 +34,8 @@ QUICK = {
     "test_model_pins.py": (),
     "test_store_pins.py": (),
     "test_config_pins.py": (),
+    "test_analysis_pins.py": (),
+    "test_gain_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
