@@ -95,3 +95,31 @@ def test_importing_the_package_and_its_studies_does_not_import_numba():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    """SIGKILL leaves the parent no chance to end its workers: they watch it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    psutil = __import__("pytest").importorskip("psutil")
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen([sys.executable, "-m", "spart_uq.terminal", "run",
+                             "studies/mc_scale.toml", "--out", str(tmp_path / "o"), "--jobs",
+                             "2", "--quiet"], cwd=repo, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline, workers = time.monotonic() + 120, []
+        while len(workers) < 2 and time.monotonic() < deadline:
+            workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
+                       if "LokyProcess" in " ".join(p.cmdline())]
+            time.sleep(0.1)
+        assert len(workers) == 2, "no workers started"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        gone, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, f"workers left running: {alive}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 import contextlib
+import os
 import signal
 import threading
+import time
 import warnings
 
 import joblib
@@ -104,11 +106,12 @@ def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     with _children_ignore_sigint():  # the pool's workers start here
         results = joblib.Parallel(n_jobs=workers, backend="loky",
                                   return_as="generator_unordered", batch_size=1)(
-            joblib.delayed(_warm_up)(warm) for _ in range(workers))
+            joblib.delayed(_warm_up)(warm, os.getpid()) for _ in range(workers))
     _prestarted.append(results)
 
 
-def _warm_up(warm) -> None:
+def _warm_up(warm, parent: int | None = None) -> None:
+    _watch_parent(parent)
     from . import store  # noqa: F401  (what every chunk's worker needs)
     if warm is not None:
         with contextlib.suppress(Exception):
@@ -151,13 +154,41 @@ def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
     return i, encode_chunk(task(i), i)
 
 
-def compute_and_store(task: Callable, i: int, out_dir, place=None) -> tuple[int, None]:
+_watched: list = []   # the parent pid this worker process watches (set once)
+
+
+def _watch_parent(parent: int | None) -> None:
+    """In a worker process: exit at once when ``parent`` is gone.
+
+    A parent killed with SIGKILL cannot end its workers; loky's then sat idle
+    for minutes, holding their memory (and a prestarted pool exists from the
+    command's first second).  A daemon thread polls the parent pid twice a
+    second and ends the worker when it changes.  Chunks are stored atomically,
+    so a worker ended mid-chunk leaves only a temporary file.
+    """
+    if parent is None or _watched or os.getpid() == parent:
+        return
+    _watched.append(parent)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def compute_and_store(task: Callable, i: int, out_dir, place=None,
+                      parent: int | None = None) -> tuple[int, None]:
     """Evaluate, encode and store chunk ``i`` atomically from the worker itself
     (``place``: where it belongs, :class:`~spart_uq.runner.store.ChunkPlace`).
 
     Saves the parent the transfer, checksum and write of every chunk, which on
-    a 2-core machine took CPU from the workers.  Returns ``(i, None)``.
+    a 2-core machine took CPU from the workers.  ``parent``: the pid of the
+    process that started the pool, which the worker then watches
+    (:func:`_watch_parent`).  Returns ``(i, None)``.
     """
+    _watch_parent(parent)
     store_chunk(out_dir, i, task(i), place)
     return i, None
 
@@ -207,7 +238,8 @@ class LokyPool:
         self.place = place
 
     def _call(self, task, i):
-        return joblib.delayed(compute_and_store)(task, i, self.store_in, self.place)
+        return joblib.delayed(compute_and_store)(task, i, self.store_in, self.place,
+                                                 os.getpid())
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
         """Yield ``(i, None)`` as chunks are stored; see the module docstring."""
