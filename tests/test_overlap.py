@@ -71,3 +71,20 @@ def test_an_error_in_a_threaded_analysis_reaches_the_caller(tmp_path, monkeypatc
         return original(study, folder, ev)
     with pytest.raises(ZeroDivisionError, match="base variant"):
         _run(tmp_path, "o", monkeypatch, analyse)
+
+
+def test_summaries_in_threads_are_the_serial_ones():
+    import numpy as np
+    import pandas as pd
+
+    from spart_uq.probability import analysis
+    rng = np.random.default_rng(5)
+    data = {"L_tot": rng.normal(140.0, 12.0, 50_000), "G": rng.normal(0.02, 0.01, 50_000)}
+
+    def summary(o):
+        return analysis.summarize(data[o], output=o, seed=7)
+    threaded = _common._map_outputs(summary, ["L_tot", "G"], 50_000, threads_from=1)
+    serial = _common._map_outputs(summary, ["L_tot", "G"], 50_000, threads_from=10**9)
+    assert [t.output.iloc[0] for t in threaded] == ["L_tot", "G"]
+    for a, b in zip(threaded, serial):
+        pd.testing.assert_frame_equal(a, b)

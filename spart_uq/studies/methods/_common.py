@@ -2,6 +2,7 @@
 reading the runs back, and the summary, status and band tables."""
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -158,6 +159,22 @@ def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds):
         result.sample = figure_sample(folder, ev.n_chunks)
 
 
+def _map_outputs(fn, outputs, n_rows, threads_from=1_000_000):
+    """``[fn(o) for o in outputs]``, in threads from ``threads_from`` rows on.
+
+    A summary of 10^7 values is half a second, nearly all of it numpy's
+    partition (its quantiles and order-statistic intervals), which releases the
+    GIL; the workers are gone by then, so the outputs share the cores.  Each
+    summary depends on its output alone, so the tables are the same either way.
+    """
+    workers = min(len(outputs), os.cpu_count() or 1)
+    if n_rows < threads_from or workers < 2:
+        return [fn(o) for o in outputs]
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(workers, thread_name_prefix="summary") as pool:
+        return list(pool.map(fn, outputs))
+
+
 def write_csv(df, path):
     try:
         df.to_csv(path, index=False)
@@ -182,12 +199,13 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
     data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
     if indices is not None:
         out.update(indices(study, data))
-    out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy(), output=o,
-                                                   conf_level=s.get("conf_level", 0.95),
-                                                   seed=study.seed, group=group,
-                                                   clusters=clusters, intervals=intervals,
-                                                   indicator=o in study.events)
-                                for o in study.outputs], ignore_index=True)
+    def summary(o):
+        return analysis.summarize(data[o].to_numpy(), output=o,
+                                  conf_level=s.get("conf_level", 0.95), seed=study.seed,
+                                  group=group, clusters=clusters, intervals=intervals,
+                                  indicator=o in study.events)
+    out["summary"] = pd.concat(_map_outputs(summary, study.outputs, len(data)),
+                               ignore_index=True)
     if several:
         band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
                                  if o in data])
