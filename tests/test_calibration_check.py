@@ -109,3 +109,32 @@ def test_no_finite_likelihood_is_refused():
     x = np.zeros((10, 2))
     with pytest.raises(ValueError, match="no prior draw has a finite likelihood"):
         importance.adaptive_sample(lp, PRIOR, x, np.full(10, -np.inf), seed=1)
+
+
+@pytest.mark.slow
+def test_the_study_check_uses_the_adaptive_stage_and_says_so(monkeypatch):
+    """The real model on 4 precise tests: the prior draws are too few, the table's
+    estimate is 'adaptive' and the verdict names it; it agrees with the exact
+    answer's neighbourhood (a wrong chain summary is caught)."""
+    from spart_uq import simulate
+    from spart_uq.studies.methods import _calibration_run as runmod
+    tests = {"M0": np.array([300.0, 450.0, 533.0, 612.0]),
+             "M_ch": np.array([0.0, 30.0, 18.0, 0.0]),
+             "V_ent": np.array([300.0, 320.0, 280.2, 260.3])}
+    y = simulate({**tests, "F0": 26000.0, "B": 11.5})["L_tot"].to_numpy()
+    pri = {"F0": md("F0", {"dist": "uniform", "low": 20000.0, "high": 34000.0}),
+           "B": md("B", {"dist": "uniform", "low": 8.0, "high": 14.0})}
+    p = cal.make_problem(pri, tests, {"L_tot": y}, {"L_tot": 0.05})
+    monkeypatch.setattr(importance, "MIN_SAMPLES", 20_000)
+    x, logw = importance.importance_sample(cal.LogPosterior(p), p.priors, 20_000, seed=3)
+    m, sd, *_ = importance.weighted_moments(*importance.adaptive_sample(
+        cal.LogPosterior(p), p.priors, x, logw, seed=3)[:2])
+    good = pd.DataFrame({"parameter": ["F0", "B"], "mean": m, "sd": sd,
+                         "mcse_mean": sd / 50, "mcse_sd": sd / 50})
+    table, ess, n, how = runmod.is_check(p, good, 3, {"jobs": 1, "progress": False})
+    assert list(table["estimate"]) == ["adaptive", "adaptive"] and n == importance.FINAL_SAMPLES
+    assert ess > 1000 and table["agrees"].all()
+    assert "adaptive importance sampling" in how and "worth" in how
+    assert importance.verdict(table, ess, n, how).startswith("Agrees")
+    bad = good.assign(mean=good["mean"] + 10 * good["sd"])
+    assert not runmod.is_check(p, bad, 3, {"jobs": 1, "progress": False})[0]["agrees"].any()
