@@ -79,3 +79,27 @@ def test_an_error_in_a_forked_figure_reaches_the_caller(tmp_path):
             sections.figure(tmp_path, "bad.png", "", spread.plot_gain_ecdf,
                             pd.DataFrame({"x": [1.0]}))
     assert (tmp_path / "ok.png").exists() and not (tmp_path / "bad.png").exists()
+
+
+def test_no_process_count_means_every_core(tmp_path, monkeypatch):
+    import multiprocessing
+    import os
+
+    from spart_uq.studies import sections
+    asked = []
+    fork = multiprocessing.get_context("fork")
+
+    class Context:
+        def Pool(self, processes, **kw):
+            asked.append(processes)
+            return fork.Pool(processes, **kw)
+
+        def Value(self, *args):
+            return fork.Value(*args)
+    monkeypatch.setattr(sections.mp, "get_context", lambda method: Context())
+    monkeypatch.setattr(sections, "_draw", lambda job: None)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    with sections.drawn_together(None):
+        for name in ("a.png", "b.png", "c.png"):
+            sections.figure(tmp_path, name, "", spread.plot_gain_ecdf, None)
+    assert asked == [1]   # this process and one child: the two cores

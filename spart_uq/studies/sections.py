@@ -59,7 +59,8 @@ def _draw(job):
 @contextlib.contextmanager
 def drawn_together(processes):
     """The figures that :func:`figure` is asked for in this block are drawn on
-    leaving it, by this process and up to ``processes - 1`` forked copies of it.
+    leaving it, by this process and up to ``processes - 1`` forked copies of it
+    (None: as many as there are cores, as ``--jobs``).
 
     A report's figures are independent, and drawing and compressing them was
     half of the flagship's wall time on one core.  Forked children start at
@@ -76,7 +77,8 @@ def drawn_together(processes):
         jobs = _deferred[-1]
     finally:
         _deferred.pop()
-    processes = min(int(processes or 1), len(jobs), os.cpu_count() or 1)
+    cores = os.cpu_count() or 1
+    processes = min(cores if processes is None else int(processes), len(jobs), cores)
     if processes < 2 or "fork" not in mp.get_all_start_methods():
         for job in jobs:
             _draw(job)
