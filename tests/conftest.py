@@ -36,6 +36,7 @@ QUICK = {
     "test_config_pins.py": (),
     "test_analysis_pins.py": (),
     "test_gain_pins.py": (),
+    "test_spin_down_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
