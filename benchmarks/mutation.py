@@ -57,7 +57,7 @@ TARGETS = {
     "numerics": (["spart_uq/numerics/*"],
                  ["tests/test_closed_form.py", "tests/test_edge_regimes.py",
                   "tests/test_fast_paths.py", "tests/test_kernels.py", "tests/test_accuracy.py",
-                  "tests/test_model.py"]),
+                  "tests/test_model.py", "tests/test_spin_down_pins.py", "tests/test_rows_pins.py"]),
 }
 SCRATCH = Path("/tmp") / "spart_uq_mutation"
 #: mutmut's statuses that count as killed: a test failed, or the mutant ran past its
@@ -100,15 +100,14 @@ def prepare(target, work, only=None):
     (work / "pyproject.toml").write_text(text + mutmut_section(modules, tests))
 
 
+def target_files(target):
+    """The module paths of ``target`` (its globs expanded)."""
+    return sorted({str(f.relative_to(REPO)) for m in TARGETS[target][0] for f in REPO.glob(m)})
+
+
 def select_modules(target, only):
-    """The modules of ``target`` named by ``only`` (file names or paths of files in the target)."""
-    files = sorted({str(f.relative_to(REPO)) for m in TARGETS[target][0] for f in REPO.glob(m)})
-    picked = [f for f in files if Path(f).name in only or f in only]
-    missing = sorted(set(only) - {Path(f).name for f in picked} - set(picked))
-    if missing:
-        raise SystemExit(f"--only: {missing} not in target {target!r}; allowed: "
-                         f"{', '.join(Path(f).name for f in files)}")
-    return picked
+    """The modules of ``target`` named by ``only`` (file names or paths); may be none."""
+    return [f for f in target_files(target) if Path(f).name in only or f in only]
 
 
 def verdicts(work):
@@ -124,6 +123,9 @@ def verdicts(work):
 
 
 def run_target(target, max_children, keep, scratch=SCRATCH, only=None):
+    if only and not select_modules(target, only):
+        print(f"{target}: none of {', '.join(only)} in it; skipped")
+        return 0, 0
     work = scratch / target
     prepare(target, work, only)
     t = time.perf_counter()
@@ -163,6 +165,13 @@ def main(argv=None):
     unknown = sorted(set(args.targets) - set(TARGETS))
     if unknown:
         p.error(f"unknown target(s) {unknown}; allowed: {', '.join(TARGETS)}")
+    if args.only:
+        targets = args.targets or list(TARGETS)
+        known = {Path(f).name for t in targets for f in target_files(t)} | {
+            f for t in targets for f in target_files(t)}
+        if set(args.only) - known:
+            p.error(f"--only: {sorted(set(args.only) - known)} in none of the targets; "
+                    f"allowed: {', '.join(sorted(Path(f).name for f in known if '/' in f))}")
     total = [0, 0]
     for target in args.targets or list(TARGETS):
         k, s = run_target(target, args.max_children, args.keep, args.scratch, args.only)
