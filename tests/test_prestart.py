@@ -123,3 +123,17 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_ending_workers_right_after_a_prestart_prints_nothing():
+    """Closing the warm-up before the executor raced loky's manager thread: a KeyError
+    traceback on stderr, e.g. after a trial run that failed (one in three runs here)."""
+    import subprocess
+    import sys
+    code = ("from spart_uq.runner import pools\n"
+            "for _ in range(4):\n"
+            "    pools.prestart_workers(2)\n"
+            "    pools.end_workers()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300)
+    assert "Traceback" not in out.stderr and "KeyError" not in out.stderr, out.stderr

@@ -365,12 +365,17 @@ def test_pool_workers_start_with_ctrl_c_ignored():
     from spart_uq.runner.pools import _children_ignore_sigint
     probe = [sys.executable, "-c",
              "import signal; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"]
-    before = signal.getsignal(signal.SIGINT)
-    with _children_ignore_sigint():
-        inside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
-    outside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
-    assert (inside.strip(), outside.strip()) == ("True", "False")
-    assert signal.getsignal(signal.SIGINT) is before
+    # from a known state: once in CI (xdist) this worker process had SIGINT ignored
+    # already, from a cause not found, and the check of 'outside' could not tell
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with _children_ignore_sigint():
+            inside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
+        outside = subprocess.run(probe, capture_output=True, text=True, check=True).stdout
+        assert (inside.strip(), outside.strip()) == ("True", "False")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def test_cli_interrupted_prints_one_line(tmp_path):

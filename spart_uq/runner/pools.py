@@ -83,11 +83,31 @@ def end_workers() -> None:
     """
     from joblib.externals.loky import reusable_executor
 
-    _drain_prestart(abort=True)
     executor = getattr(reusable_executor, "_executor", None)
     if executor is not None:
-        with contextlib.suppress(Exception):
+        with contextlib.suppress(Exception), _quiet_manager_thread():
             executor.shutdown(wait=True, kill_workers=True)
+    _drain_prestart(abort=True)
+
+
+@contextlib.contextmanager
+def _quiet_manager_thread() -> Iterator[None]:
+    """Killed while tasks were still waiting to be handed to its workers (a
+    prestarted pool's warm-up, when a trial run fails), loky's manager thread
+    may die on a KeyError, and Python prints its traceback.  The pool is being
+    ended on purpose: that one exception of that thread is not reported."""
+    previous = threading.excepthook
+
+    def hook(args):
+        thread = getattr(args.thread, "name", "")
+        if not (thread == "ExecutorManagerThread" and issubclass(args.exc_type, KeyError)):
+            previous(args)
+
+    threading.excepthook = hook
+    try:
+        yield
+    finally:
+        threading.excepthook = previous
 
 
 def prestart_workers(workers: int, warm: Callable | None = None) -> None:
