@@ -365,8 +365,8 @@ def test_pool_workers_start_with_ctrl_c_ignored():
     from spart_uq.runner.pools import _children_ignore_sigint
     probe = [sys.executable, "-c",
              "import signal; print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)"]
-    # from a known state: once in CI (xdist) this worker process had SIGINT ignored
-    # already, from a cause not found, and the check of 'outside' could not tell
+    # from a known state: pytest started in the background of a non-interactive shell
+    # ('pytest &') inherits SIGINT ignored, and the check of 'outside' could not tell
     before = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with _children_ignore_sigint():
@@ -387,7 +387,11 @@ def test_cli_interrupted_prints_one_line(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--out", str(out),
            "--jobs", "2", "--quiet"]
-    child = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # SIGINT at its default in the command, as a terminal gives it: a test run started
+    # in the background of a non-interactive shell ('pytest &') ignores SIGINT, and the
+    # command would inherit that and run to the end (seen as this test's skip)
+    child = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while len(list(out.glob("chunks/*.sha256"))) < 3 and time.monotonic() < deadline:
         time.sleep(0.02)
