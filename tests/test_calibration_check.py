@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import _linear_problem
 from spart_uq.probability import calibration as cal
 from spart_uq.probability import importance
 from spart_uq.probability.distributions import make_distribution as md
@@ -22,26 +23,9 @@ PRIOR = (md("t0", {"dist": "uniform", "low": -3.0, "high": 3.0}),
          md("t1", {"dist": "lognormal", "mu": 0.5, "sigma": 0.5}))
 
 
-class Linear:
-    """log p(t | y) of y = t0 + t1 x + N(0, NOISE^2), vectorised, with log_prior."""
-
-    def __init__(self, y):
-        self.y = y
-
-    def log_prior(self, t):
-        t = np.atleast_2d(t)
-        return sum(cal.log_prior(p, t[:, j]) for j, p in enumerate(PRIOR))
-
-    def __call__(self, t):
-        t = np.atleast_2d(t)
-        r = (self.y[None, :] - t[:, :1] - t[:, 1:] * X[None, :]) / NOISE
-        return self.log_prior(t) - 0.5 * (r * r).sum(axis=1)
-
-    def least_squares(self):
-        """(mean, cov) of the likelihood, the posterior here (the priors are flat to
-        within 1e-4 over it)."""
-        A = np.column_stack([np.ones_like(X), X])
-        return np.linalg.solve(A.T @ A, A.T @ self.y), np.linalg.inv(A.T @ A) * NOISE**2
+def Linear(y):
+    """The linear problem (tests/_linear_problem.py) with this file's design and priors."""
+    return _linear_problem.Linear(y, X, NOISE, PRIOR)
 
 
 def _problem():

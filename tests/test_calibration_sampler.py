@@ -11,38 +11,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from _linear_problem import NOISE, PRIOR, X, Linear
 from spart_uq import simulate
 from spart_uq.probability import calibration as cal
 from spart_uq.probability import importance, mcmc
 from spart_uq.probability.distributions import make_distribution as md
-
-X = np.linspace(-1.0, 1.0, 8)   # the design of the linear model y = t0 + t1 x
-NOISE = 0.5
-PRIOR = (md("t0", {"dist": "normal", "mean": 0.0, "sd": 2.0}),
-         md("t1", {"dist": "normal", "mean": 1.0, "sd": 2.0}))
-
-
-class Linear:
-    """log p(t | y) of y_i = t0 + t1 x_i + N(0, NOISE^2), normal priors; vectorised."""
-
-    def __init__(self, y):
-        self.y = y
-
-    def log_prior(self, t):
-        t = np.atleast_2d(t)
-        return sum(cal.log_prior(p, t[:, j]) for j, p in enumerate(PRIOR))
-
-    def __call__(self, t):
-        t = np.atleast_2d(t)
-        r = (self.y[None, :] - t[:, :1] - t[:, 1:] * X[None, :]) / NOISE
-        return self.log_prior(t) - 0.5 * (r * r).sum(axis=1)
-
-    def exact(self):
-        """The conjugate posterior: (mean (2,), cov (2, 2))."""
-        A = np.column_stack([np.ones_like(X), X])
-        prec = A.T @ A / NOISE**2 + np.eye(2) / 4.0
-        cov = np.linalg.inv(prec)
-        return cov @ (A.T @ self.y / NOISE**2 + np.array([0.0, 1.0]) / 4.0), cov
 
 
 def _chain(logpost, seed, steps=250, walkers=8, **kw):

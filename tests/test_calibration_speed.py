@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _linear_problem import NOISE, PRIOR, X, Linear
 from spart_uq import simulate
 from spart_uq.numerics.simulate import simulate_arrays
 from spart_uq.probability import calibration as cal
@@ -76,33 +77,6 @@ GOLDEN_L_TOT_ROW0_TEST2 = 161.1544167270469
 
 
 # -- the moves ---------------------------------------------------------------------------
-
-X = np.linspace(-1.0, 1.0, 8)
-NOISE = 0.5
-PRIOR = (md("t0", {"dist": "normal", "mean": 0.0, "sd": 2.0}),
-         md("t1", {"dist": "normal", "mean": 1.0, "sd": 2.0}))
-
-
-class Linear:
-    """log p(t | y) of y = t0 + t1 x + N(0, NOISE^2), normal priors (conjugate)."""
-
-    def __init__(self, y):
-        self.y = y
-
-    def log_prior(self, t):
-        t = np.atleast_2d(t)
-        return sum(cal.log_prior(p, t[:, j]) for j, p in enumerate(PRIOR))
-
-    def __call__(self, t):
-        t = np.atleast_2d(t)
-        r = (self.y[None, :] - t[:, :1] - t[:, 1:] * X[None, :]) / NOISE
-        return self.log_prior(t) - 0.5 * (r * r).sum(axis=1)
-
-    def exact(self):
-        A = np.column_stack([np.ones_like(X), X])
-        cov = np.linalg.inv(A.T @ A / NOISE**2 + np.eye(2) / 4.0)
-        return cov @ (A.T @ self.y / NOISE**2 + np.array([0.0, 1.0]) / 4.0), cov
-
 
 def _linear():
     rng = np.random.default_rng(5)
