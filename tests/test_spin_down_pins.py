@@ -8,23 +8,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from spart_uq import model
 from spart_uq.numerics import kernels
-from spart_uq.numerics.rows import Rows, State
+from spart_uq.numerics.rows import State
+from test_fast_paths import wide_rows
 from spart_uq.numerics.spin_down import SPIN_TIERS, spin_down, spin_down_is_smooth, spin_down_tier
 
 
 def rows(seed=7, n=400):
-    rng = np.random.default_rng(seed)
-    P = Rows({k: np.full(n, float(v)) for k, v in model.NOMINAL.items()})
-    P.update(V_ent=rng.uniform(40, 485, n), Delta=rng.uniform(0, 800, n),
-             omega0=rng.uniform(50, 450, n), F0=rng.uniform(1.5e4, 4e4, n),
-             B=rng.uniform(5, 20, n), M0=rng.uniform(100, 700, n), a=rng.uniform(0.1, 0.4, n),
-             b=rng.uniform(0.05, 0.4, n), I=np.full(n, np.nan))
-    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
-    P["gs"] = np.full(n, model.G_EARTH)
-    P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
-    return P
+    """Wide random rows around the nominal SPART, as test_fast_paths' spin-down tests use."""
+    return wide_rows(seed, n)
 
 
 def part_way(P):
