@@ -121,9 +121,9 @@ _here = threading.local()
 def numpy_only():
     """The numpy code, in this thread, for the block (the numbers are the same).
 
-    For a few rows in a process that will not run the model itself: a study's
-    trial run in the parent of a worker pool took 1.3 s and 67 MB to load the
-    kernels for its 16 rows, and 0.03 s and 8 MB in numpy.
+    For a few rows in a process that will not run the model itself (a study's
+    trial run in the parent of a worker pool): loading the kernels would cost it
+    far more time and memory than the numpy code takes for those rows.
     """
     before = getattr(_here, "numpy_only", False)
     _here.numpy_only = True

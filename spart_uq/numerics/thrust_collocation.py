@@ -35,7 +35,7 @@ _JITABLE = []   # the step's functions, compiled into the kernel (inlined); plai
 def _jitable(fn):
     """Mark ``fn`` for :func:`_kernel`, which registers it with numba (inlined: the
     row loop vectorises) only when it builds the kernel: importing numba here
-    cost every process 0.3 s and 60 MB, also those that never run this burn."""
+    made every process pay for it, also those that never run this burn."""
     _JITABLE.append(fn)
     return fn
 

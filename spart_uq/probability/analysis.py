@@ -181,7 +181,8 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
         raise ValueError(f"group: must be an int >= 1; got {group!r}")
     n_all, ok = v.size, np.isfinite(v)
     clustered = group > 1 or clusters is not None
-    # labels only where they are used: at 10^7 independent values they were 160 MB
+    # labels only where they are used: for independent values they would be an array
+    # as large as the values themselves, for nothing
     labels = None
     if clusters is not None:
         labels = np.asarray(clusters)

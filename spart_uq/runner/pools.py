@@ -113,8 +113,8 @@ def _quiet_manager_thread() -> Iterator[None]:
 def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     """Start ``workers`` loky worker processes now, without waiting for them.
 
-    A worker spends 1-2 s of CPU importing numpy, pandas, numba and the kernels
-    before its first chunk; started here, that overlaps whatever the caller does
+    A worker imports numpy, pandas, numba and the kernels before its first
+    chunk; started here, that overlaps whatever the caller does
     next (the trial run, the design) instead of delaying the first chunk.  The
     pool of :class:`LokyPool` is loky's reusable executor, so the chunks then
     run on these workers.  ``warm()``, if given, runs once in the workers (e.g.
@@ -180,9 +180,9 @@ _watched: list = []   # the parent pid this worker process watches (set once)
 def _watch_parent(parent: int | None) -> None:
     """In a worker process: exit at once when ``parent`` is gone.
 
-    A parent killed with SIGKILL cannot end its workers; loky's then sat idle
-    for minutes, holding their memory (and a prestarted pool exists from the
-    command's first second).  A daemon thread polls the parent pid twice a
+    A parent killed with SIGKILL cannot end its workers, and loky's would wait
+    idle for their timeout, holding their memory (a prestarted pool exists from
+    the command's start).  A daemon thread polls the parent pid twice a
     second and ends the worker when it changes.  Chunks are stored atomically,
     so a worker ended mid-chunk leaves only a temporary file.
     """

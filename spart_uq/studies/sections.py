@@ -62,8 +62,8 @@ def drawn_together(processes):
     leaving it, by this process and up to ``processes - 1`` forked copies of it
     (None: as many as there are cores, as ``--jobs``).
 
-    A report's figures are independent, and drawing and compressing them was
-    half of the flagship's wall time on one core.  Forked children start at
+    A report's figures are independent, and drawing and compressing them is
+    a large share of a small study's wall time.  Forked children start at
     once with matplotlib, seaborn and the data already loaded (nothing is
     pickled); this process and its children take the next figure from a shared
     counter until none is left.  One child for two processes, not two: each

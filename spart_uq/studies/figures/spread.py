@@ -83,8 +83,8 @@ def _ecdf_corners(values, cells=2 * _FIGURE_CELLS):
     """Points (x, F(x)) of the ECDF of ``values`` that redraw it, joined by
     straight lines, to within ``1/cells`` of either axis' span.
 
-    seaborn's ecdfplot draws every step: a second per figure at 10^5 values, and
-    thinned steps render as a thick, ragged line.  Of each run of sorted values
+    seaborn's ecdfplot draws every step, which is slow at 10^5 values and shows
+    nothing more; thinned steps render as a thick, ragged line.  Of each run of sorted values
     in one (x, y) cell only the last is kept, and the smallest value, where the
     curve leaves (min, 0).
     """
@@ -103,9 +103,9 @@ def _binned_kde(values, ax, colour, cells=_FIGURE_CELLS):
     """seaborn's KDE of ``values`` (Scott's bandwidth, as ``histplot(kde=True)``)
     drawn from their histogram in ``cells`` bins instead of from every value.
 
-    The bins are far narrower than the bandwidth (spread/cells against about
-    spread/10 at 10^5 values), so the curve is the same to the eye, at a
-    thousandth of the cost of evaluating 10^5 kernels on the grid.
+    The bins are far narrower than the bandwidth, so the curve is the same to
+    the eye (tests/test_figures_fast.py bounds the difference), without
+    evaluating a kernel per value on the grid.
     """
     counts, edges = np.histogram(values, bins=cells)
     centres, keep = (edges[:-1] + edges[1:]) / 2, counts > 0

@@ -47,8 +47,8 @@ def timed_design(result, design, study):
 
 
 def _import_report_modules():
-    """Import the report's modules (matplotlib, seaborn: about a second) in a
-    thread, while this process mostly waits for its workers' chunks."""
+    """Import the report's modules (matplotlib, seaborn) in a thread, while this
+    process mostly waits for its workers' chunks."""
     import importlib
     import threading
     threading.Thread(target=importlib.import_module, args=("spart_uq.studies.sections",),
@@ -162,9 +162,9 @@ def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds):
 def _map_outputs(fn, outputs, n_rows, threads_from=1_000_000):
     """``[fn(o) for o in outputs]``, in threads from ``threads_from`` rows on.
 
-    A summary of 10^7 values is half a second, nearly all of it numpy's
-    partition (its quantiles and order-statistic intervals), which releases the
-    GIL; the workers are gone by then, so the outputs share the cores.  Each
+    A large summary's time is nearly all numpy's partition (its quantiles and
+    order-statistic intervals), which releases the GIL; the workers are gone by
+    then, so the outputs share the cores.  Each
     summary depends on its output alone, so the tables are the same either way.
     """
     workers = min(len(outputs), os.cpu_count() or 1)
