@@ -97,3 +97,14 @@ def pid_task(i: int) -> pd.DataFrame:
 
 def raising_warm_up() -> None:
     raise RuntimeError("a warm-up that fails")
+
+
+def worker_state() -> tuple:
+    """(parent pid, preload imported, machine code of the coast kernel loaded) in the
+    process running it: what a worker started its first task with."""
+    import os
+    import sys
+    from spart_uq.numerics import kernels
+    coast = kernels._compiled.get("fixed_spin_coast")
+    return (os.getppid(), "spart_uq.runner.worker_preload" in sys.modules,
+            bool(coast is not None and coast.signatures))

@@ -112,8 +112,7 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     try:
         deadline, workers = time.monotonic() + 120, []
         while len(workers) < 2 and time.monotonic() < deadline:
-            workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
-                       if "LokyProcess" in " ".join(p.cmdline())]
+            workers = loky_workers(psutil.Process(proc.pid))
             time.sleep(0.1)
         assert len(workers) == 2, "no workers started"
         proc.send_signal(signal.SIGKILL)
@@ -123,6 +122,20 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def loky_workers(command):
+    """The worker processes under ``command``: forked by its forkserver (their
+    command line is the server's), or loky's own processes."""
+    found = []
+    for p in command.children(recursive=True):
+        try:
+            line, parent = " ".join(p.cmdline()), " ".join(p.parent().cmdline())
+        except Exception:   # gone meanwhile
+            continue
+        if "LokyProcess" in line or ("forkserver" in line and "forkserver" in parent):
+            found.append(p)
+    return found
 
 
 def test_ending_workers_right_after_a_prestart_prints_nothing():
@@ -137,3 +150,39 @@ def test_ending_workers_right_after_a_prestart_prints_nothing():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=300)
     assert "Traceback" not in out.stderr and "KeyError" not in out.stderr, out.stderr
+
+
+def test_workers_are_forked_from_a_server_that_loaded_the_kernels():
+    """The forkserver imports runner.worker_preload once, which loads the default
+    model's kernels: each worker's first task finds them loaded, and the worker is
+    the server's child, not the command's."""
+    import subprocess
+    import sys
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = ("import os, sys, joblib\n"
+            "sys.path.insert(0, 'tests')\n"
+            "import _runner_tasks as t\n"
+            "from spart_uq.runner import pools\n"
+            "pools._fork_from_server()\n"
+            "states = joblib.Parallel(n_jobs=2, backend='loky', max_nbytes=None)(\n"
+            "    joblib.delayed(t.worker_state)() for _ in range(4))\n"
+            "parents = {s[0] for s in states}\n"
+            "print(sorted({s[1:] for s in states}), len(parents), os.getpid() in parents)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=repo, check=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": repo})
+    assert out.stdout.strip() == "[(True, True)] 1 False", out.stdout
+    assert "Traceback" not in out.stderr, out.stderr
+
+
+def test_a_start_method_chosen_before_is_kept():
+    import subprocess
+    import sys
+    code = ("from joblib.externals.loky.backend import context\n"
+            "context.set_start_method('loky')\n"
+            "from spart_uq.runner import pools\n"
+            "pools._fork_from_server()\n"
+            "print(context.get_start_method())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.strip() == "loky"

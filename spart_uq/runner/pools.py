@@ -37,6 +37,28 @@ __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_wor
 
 #: the warm-up tasks of :func:`prestart_workers`, until a pool or end_workers() drains them
 _prestarted: list = []
+#: what the forkserver imports before it forks the workers (:func:`_fork_from_server`)
+PRELOAD = ["spart_uq.runner.worker_preload"]
+
+
+def _fork_from_server() -> None:
+    """Have loky start its workers from a forkserver that preloads :data:`PRELOAD`.
+
+    loky's default start method runs a fresh interpreter per worker, which then
+    imports numpy, pandas, pyarrow and numba and loads the kernels: about 1.2 s
+    of CPU each, which on two cores competes with the command's own work.  The
+    forkserver does that once and forks each worker from itself (loky still
+    watches the workers, so a dead one is detected as before).  The server is
+    a fresh interpreter too (nothing of this process's threads or state is
+    forked), started with the first worker.  Left alone where a start method has
+    been chosen already, or where the platform has no forkserver.
+    """
+    from joblib.externals.loky.backend import context
+
+    if "forkserver" not in context.START_METHODS or context.get_start_method() is not None:
+        return
+    context.set_start_method("forkserver")
+    context.get_context("forkserver").set_forkserver_preload(PRELOAD)
 
 
 @contextlib.contextmanager
@@ -123,8 +145,9 @@ def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     """
     if workers < 2 or _prestarted:
         return
+    _fork_from_server()
     with _children_ignore_sigint():  # the pool's workers start here
-        results = joblib.Parallel(n_jobs=workers, backend="loky",
+        results = joblib.Parallel(n_jobs=workers, backend="loky", max_nbytes=None,
                                   return_as="generator_unordered", batch_size=1)(
             joblib.delayed(_warm_up)(warm, os.getpid()) for _ in range(workers))
     _prestarted.append(results)
@@ -182,20 +205,34 @@ def _watch_parent(parent: int | None) -> None:
 
     A parent killed with SIGKILL cannot end its workers, and loky's would wait
     idle for their timeout, holding their memory (a prestarted pool exists from
-    the command's start).  A daemon thread polls the parent pid twice a
-    second and ends the worker when it changes.  Chunks are stored atomically,
-    so a worker ended mid-chunk leaves only a temporary file.
+    the command's start).  A daemon thread polls twice a second and ends the
+    worker when ``parent`` no longer exists or the worker's own parent changes:
+    a worker forked by the forkserver (:func:`_fork_from_server`) is the
+    server's child, and the server exits when the command's end closes its
+    pipe, even where the command lingers as a zombie.  Chunks are stored
+    atomically, so a worker ended mid-chunk leaves only a temporary file.
     """
     if parent is None or _watched or os.getpid() == parent:
         return
     _watched.append(parent)
+    spawner = os.getppid()
 
     def watch():
-        while os.getppid() == parent:
+        while os.getppid() == spawner and _exists(parent):
             time.sleep(0.5)
         os._exit(1)
 
     threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def _exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # another user's process took the number: ours is gone
+        return False
+    return True
 
 
 def compute_and_store(task: Callable, i: int, out_dir, place=None,
@@ -258,7 +295,10 @@ class LokyPool:
         self.place = place
 
     def _call(self, task, i):
-        return joblib.delayed(compute_and_store)(task, i, self.store_in, self.place,
+        # a task may hand each chunk only what it reads (Evaluator.for_chunk): the
+        # rows of a large design, not all of it, travel with the chunk
+        part = task.for_chunk(i) if hasattr(task, "for_chunk") else task
+        return joblib.delayed(compute_and_store)(part, i, self.store_in, self.place,
                                                  os.getpid())
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
@@ -277,6 +317,7 @@ class LokyPool:
         # docs/benchmarks.md, "Batch runs").  A dead worker is blamed on the running and queued chunks;
         # each is then retried alone, which finds the culprit.
         _drain_prestart()
+        _fork_from_server()
         with _children_ignore_sigint():  # the pool's workers start here
             results = self._parallel(pre_dispatch="2*n_jobs")(calls())
         try:
@@ -290,6 +331,7 @@ class LokyPool:
     def run_isolated(self, task: Callable, i: int) -> None:
         """Chunk ``i``, computed and stored alone in a worker process."""
         _drain_prestart()
+        _fork_from_server()
         try:
             with _children_ignore_sigint():  # a replacement worker may start here
                 results = self._parallel()([self._call(task, i)])
@@ -300,10 +342,14 @@ class LokyPool:
 
     def _parallel(self, **options) -> joblib.Parallel:
         """A ``joblib.Parallel`` yielding results as they complete."""
+        # max_nbytes=None: arrays travel pickled with their task, not through
+        # joblib's memory-mapped files, whose reference counts loky's resource
+        # tracker cannot follow in workers forked by the forkserver
         return joblib.Parallel(
             n_jobs=self.workers,
             backend="loky",
             return_as="generator_unordered",
             batch_size=1,
+            max_nbytes=None,
             **options,
         )

@@ -1,0 +1,28 @@
+"""What every local worker process needs before its first chunk, loaded once.
+
+Imported by the forkserver that :mod:`spart_uq.runner.pools` starts: each loky
+worker is then forked from that server with numpy, pandas, pyarrow, the package
+and the base variant's numba kernels already loaded, instead of importing and
+loading them itself (about 1.2 s of CPU per worker on this project's machine;
+docs/benchmarks.md).  Importing it anywhere else costs the same once and
+changes nothing.
+"""
+from __future__ import annotations
+
+import contextlib
+
+from . import store  # noqa: F401  (numpy, pandas and pyarrow: what storing a chunk needs)
+
+
+def warm() -> None:
+    """Run the default spin-gain model on two rows: loads numba's kernels from its
+    cache (or compiles them), and numba's own start-up with them."""
+    import numpy as np
+
+    from ..probability.gain import spin_gain
+    spin_gain({"V_ent": np.array([300.0, 450.0])})
+
+
+# A failure here must not stop the server: each chunk meets it again, with its traceback.
+with contextlib.suppress(Exception):
+    warm()
