@@ -1,7 +1,7 @@
 """Turning design rows into model runs: the picklable chunk task of a study."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -48,6 +48,8 @@ class Evaluator:
     posterior: tuple | None = None
     copula: object = None
     source: object = None
+    #: index of ``design``'s first row in the whole design (a chunk's slice, :meth:`for_chunk`)
+    design_start: int = 0
 
     @property
     def n_runs(self):
@@ -57,9 +59,21 @@ class Evaluator:
     def n_chunks(self):
         return -(-self.n_runs // self.chunk_rows)
 
+    def for_chunk(self, i):
+        """This task with only the design rows that chunk ``i`` reads: what a worker
+        pool sends with each chunk, instead of the whole design every time.  The
+        rows, and so the numbers, are the same."""
+        if self.design is None:
+            return self
+        start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
+        rows = np.arange(start, stop) % self.n_design
+        lo, hi = int(rows.min()), int(rows.max()) + 1
+        return replace(self, design=self.design[lo - self.design_start:hi - self.design_start],
+                       design_start=lo)
+
     def unit_rows(self, start, stop):
         if self.design is not None:
-            return self.design[start:stop]
+            return self.design[start - self.design_start:stop - self.design_start]
         if self.source is not None:
             return self.source.rows(start, stop)
         u = random_rows(len(self.names), start, stop, seed=self.seed)
