@@ -5,6 +5,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from scipy.stats import gaussian_kde  # noqa: E402
 
@@ -103,3 +104,21 @@ def test_no_process_count_means_every_core(tmp_path, monkeypatch):
         for name in ("a.png", "b.png", "c.png"):
             sections.figure(tmp_path, name, "", spread.plot_gain_ecdf, None)
     assert asked == [1]   # this process and one child: the two cores
+
+
+def test_rank_correlations_are_pandas_spearman_with_ties_and_missing_values():
+    from spart_uq.studies.findings import rank_correlations
+    rng = np.random.default_rng(3)
+    n = 2000
+    frame = pd.DataFrame({"x": rng.random(n), "t": rng.integers(0, 5, n).astype(float),
+                          "c": np.ones(n)})
+    frame["y"] = frame.x + 0.3 * frame.t + rng.normal(0, 0.2, n)
+    frame.loc[::7, "y"] = np.nan                       # missing outputs are left out
+    got = rank_correlations(frame, ["x", "t", "c"], "y")
+    want = frame[["x", "t", "c"]].corrwith(frame["y"], method="spearman")
+    np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=1e-12, atol=0)
+    assert np.isnan(got["c"]) and got["x"] > 0.3 and got["t"] > 0.3
+    frame.loc[::5, "x"] = np.nan                       # a missing input: pandas' own rule
+    np.testing.assert_allclose(
+        rank_correlations(frame, ["x", "t"], "y").to_numpy(),
+        frame[["x", "t"]].corrwith(frame["y"], method="spearman").to_numpy(), rtol=1e-12)

@@ -111,11 +111,27 @@ def drivers(indices, output, key, subject="it"):
     return f"{names(top)} {verb} {subject} ({what} {vals})."
 
 
+def rank_correlations(sample, inputs, output):
+    """Spearman's rank correlation of each input with ``output`` over ``sample``
+    (a DataFrame), the rows where ``output`` is missing left out: a Series by input.
+
+    The values of ``sample[inputs].corrwith(sample[output], method="spearman")``,
+    with each column ranked once rather than once per pair (scipy's spearmanr
+    ranks both columns of every pair; 4-5 times the time on 10^5 rows).  Where
+    an input has missing values, pandas' pairwise rule is used as it is.
+    """
+    inputs = list(inputs)
+    if sample[inputs].isna().to_numpy().any():
+        return sample[inputs].corrwith(sample[output], method="spearman")
+    ranks = sample.loc[sample[output].notna(), inputs + [output]].rank()
+    return ranks[inputs].corrwith(ranks[output])
+
+
 def correlates(sample, inputs, output):
     """Drivers of a plain Monte Carlo study, by Spearman's rank correlation on ``sample``."""
     if sample is None or output not in sample or len(inputs) < 1:
         return ""
-    rho = sample[inputs].corrwith(sample[output], method="spearman").dropna()
+    rho = rank_correlations(sample, inputs, output).dropna()
     top = pick_drivers(rho**2)
     if not top:
         return ""

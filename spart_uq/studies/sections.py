@@ -422,6 +422,6 @@ def _top_two(result):
     names = s.names
     if result.sample is None or len(names) < 2 or "G" not in result.sample:
         return None
-    corr = result.sample[names].corrwith(result.sample["G"], method="spearman").abs()
+    corr = fd.rank_correlations(result.sample, names, "G").abs()
     return list(corr.sort_values(ascending=False).index[:2])
 
