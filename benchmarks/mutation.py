@@ -40,12 +40,12 @@ TARGETS = {
     "sobol_analysis": (["spart_uq/probability/sobol_analysis.py",
                         "spart_uq/probability/sobol_asymptotic.py"],
                        ["tests/test_sobol_analysis.py", "tests/test_sobol_asymptotic.py",
-                        "tests/test_sobol_groups.py"]),
+                        "tests/test_sobol_groups.py", "tests/test_sobol_analysis_pins.py"]),
     "reliability": (["spart_uq/probability/reliability.py", "spart_uq/probability/form.py",
                      "spart_uq/probability/subset.py", "spart_uq/probability/dependence.py",
                      "spart_uq/probability/shapley.py"],
                     ["tests/test_reliability.py", "tests/test_dependence.py",
-                     "tests/test_shapley.py"]),
+                     "tests/test_shapley.py", "tests/test_reliability_pins.py"]),
     # one core: the runner tests that start worker pools or subprocesses are left out
     # (tests/test_store_pins.py covers in-process what they reach of store.py)
     "store": (["spart_uq/runner/store.py"],

@@ -38,6 +38,8 @@ QUICK = {
     "test_gain_pins.py": (),
     "test_spin_down_pins.py": (),
     "test_rows_pins.py": (),
+    "test_sobol_analysis_pins.py": (),
+    "test_reliability_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
