@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -54,11 +55,18 @@ TARGETS = {
                " and not task_error and not on_chunk and not scheduler"]),
     "config": (["spart_uq/studies/config.py"],
                ["tests/test_validation_rules.py", "tests/test_config_pins.py"]),
+    # numba off (ENV): mutmut's trampoline cannot be compiled by numba, nor rebound by
+    # kernels._bind, so the mutants run the numpy code; the tests that need the kernels
+    # (test_kernels.py, the numba comparisons of test_thrust_fast.py) are left out
     "numerics": (["spart_uq/numerics/*"],
                  ["tests/test_closed_form.py", "tests/test_edge_regimes.py",
-                  "tests/test_fast_paths.py", "tests/test_kernels.py", "tests/test_accuracy.py",
-                  "tests/test_model.py", "tests/test_spin_down_pins.py", "tests/test_rows_pins.py"]),
+                  "tests/test_fast_paths.py", "tests/test_accuracy.py", "tests/test_thrust_fast.py",
+                  "tests/test_model.py", "tests/test_spin_down_pins.py", "tests/test_rows_pins.py",
+                  "tests/test_numerics_pins.py", "tests/test_thrust_pins.py",
+                  "-k", "not numba_kernel"]),
 }
+#: target -> environment variables set for its mutmut run
+ENV = {"numerics": {"SPART_UQ_NO_NUMBA": "1"}}
 SCRATCH = Path("/tmp") / "spart_uq_mutation"
 #: mutmut's statuses that count as killed: a test failed, or the mutant ran past its
 #: CPU limit (an endless loop; mutmut's SIGXCPU, then SIGKILL, which it calls segfault)
@@ -132,7 +140,8 @@ def run_target(target, max_children, keep, scratch=SCRATCH, only=None):
     log = work / "mutmut.log"   # mutmut's progress, to follow a long run with `tail -f`
     with open(log, "w") as out:
         proc = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children",
-                               str(max_children)], cwd=work, stdout=out, stderr=subprocess.STDOUT)
+                               str(max_children)], cwd=work, stdout=out, stderr=subprocess.STDOUT,
+                              env={**os.environ, **ENV.get(target, {})})
     elapsed = time.perf_counter() - t
     v = verdicts(work)
     if proc.returncode and not v:

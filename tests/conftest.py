@@ -40,6 +40,7 @@ QUICK = {
     "test_rows_pins.py": (),
     "test_sobol_analysis_pins.py": (),
     "test_reliability_pins.py": (),
+    "test_numerics_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
