@@ -186,3 +186,22 @@ def test_a_start_method_chosen_before_is_kept():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120)
     assert out.stdout.strip() == "loky"
+
+
+def test_end_workers_ends_the_forkserver_and_the_next_pool_starts_another(tmp_path):
+    """The server holds the preloaded modules: it is ended with its workers (the
+    analysis and the figures do without it), and the next run starts a new one."""
+    from multiprocessing import forkserver
+    psutil = __import__("pytest").importorskip("psutil")
+    pools.end_workers()
+    pids = []
+    for k in range(2):
+        run_chunks(tasks.pid_task, 4, out_dir=tmp_path / f"run{k}", fingerprint={"t": k},
+                   jobs=2, progress=False)
+        server = forkserver._forkserver._forkserver_pid
+        assert server is not None and set(read_chunks(tmp_path / f"run{k}", 4).pid)
+        pools.end_workers()
+        assert forkserver._forkserver._forkserver_pid is None
+        assert not psutil.pid_exists(server) or psutil.Process(server).status() == "zombie"
+        pids.append(server)
+    assert pids[0] != pids[1]

@@ -105,11 +105,36 @@ def end_workers() -> None:
     """
     from joblib.externals.loky import reusable_executor
 
-    executor = getattr(reusable_executor, "_executor", None)
-    if executor is not None:
-        with contextlib.suppress(Exception), _quiet_manager_thread():
-            executor.shutdown(wait=True, kill_workers=True)
-    _drain_prestart(abort=True)
+    for job in _prestarted:
+        job.abort.set()
+    for _ in range(2):   # again after the warm-up's thread: it may have started workers meanwhile
+        executor = getattr(reusable_executor, "_executor", None)
+        if executor is not None:
+            with contextlib.suppress(Exception), _quiet_manager_thread():
+                executor.shutdown(wait=True, kill_workers=True)
+        _drain_prestart(abort=True)
+    _stop_forkserver()
+
+
+def _stop_forkserver() -> None:
+    """End the forkserver of :func:`_fork_from_server`, once its workers are gone.
+
+    It holds the preloaded modules (about a quarter of a GiB), which a study's
+    analysis and figures, after the last chunk, do not need; the next pool
+    starts a new one.  Never while workers it forked run: loky learns of a
+    worker's exit through the server, and would take them all for dead.
+    SIGTERM first, because forked children of this process (a report's figure
+    drawers) may hold the pipe whose closing would otherwise tell it to go.
+    """
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    pid = getattr(server, "_forkserver_pid", None)
+    if pid is None:
+        return
+    with contextlib.suppress(Exception):
+        os.kill(pid, signal.SIGTERM)
+        server._stop()
 
 
 @contextlib.contextmanager
@@ -135,22 +160,61 @@ def _quiet_manager_thread() -> Iterator[None]:
 def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     """Start ``workers`` loky worker processes now, without waiting for them.
 
-    A worker imports numpy, pandas, numba and the kernels before its first
-    chunk; started here, that overlaps whatever the caller does
-    next (the trial run, the design) instead of delaying the first chunk.  The
-    pool of :class:`LokyPool` is loky's reusable executor, so the chunks then
-    run on these workers.  ``warm()``, if given, runs once in the workers (e.g.
+    A worker needs numpy, pandas, numba and the kernels before its first
+    chunk; started here, that overlaps whatever the caller does next (the
+    trial run, the design) instead of delaying the first chunk.  The pool of
+    :class:`LokyPool` is loky's reusable executor, so the chunks then run on
+    these workers.  ``warm()``, if given, runs once in the workers (e.g.
     loading the kernels a study will use); its errors are ignored, the chunks
     meet them again.  Does nothing for ``workers < 2`` or when already started.
+
+    The forkserver and loky's resource tracker are started here, in this
+    thread, so that they ignore SIGINT as the workers must; the workers are
+    then asked for from a thread, because the server forks the first only
+    once it has loaded :data:`PRELOAD` (about a second, which this thread
+    spends on the trial run and the design instead).
     """
     if workers < 2 or _prestarted:
         return
     _fork_from_server()
-    with _children_ignore_sigint():  # the pool's workers start here
-        results = joblib.Parallel(n_jobs=workers, backend="loky", max_nbytes=None,
-                                  return_as="generator_unordered", batch_size=1)(
-            joblib.delayed(_warm_up)(warm, os.getpid()) for _ in range(workers))
-    _prestarted.append(results)
+    with _children_ignore_sigint():
+        _start_servers()
+    job = _WarmUp(workers, warm, os.getpid())
+    _prestarted.append(job)
+    job.start()
+
+
+def _start_servers() -> None:
+    """Start loky's resource tracker and the forkserver (if that is the start
+    method) now, in the calling thread (see :func:`prestart_workers`)."""
+    from joblib.externals.loky.backend import context, resource_tracker
+
+    resource_tracker.ensure_running()
+    if context.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+        forkserver.ensure_running()
+
+
+class _WarmUp(threading.Thread):
+    """The warm-up tasks of :func:`prestart_workers`, submitted and waited for in
+    a thread of their own (joblib wants its generator consumed where it was
+    made); ``abort`` makes it stop waiting."""
+
+    def __init__(self, workers, warm, parent):
+        super().__init__(name="prestart-workers", daemon=True)
+        self.args_, self.abort = (workers, warm, parent), threading.Event()
+
+    def run(self):
+        workers, warm, parent = self.args_
+        with contextlib.suppress(Exception):   # the pool meets the error again
+            results = joblib.Parallel(
+                n_jobs=workers, backend="loky", max_nbytes=None,
+                return_as="generator_unordered", batch_size=1)(
+                joblib.delayed(_warm_up)(warm, parent) for _ in range(workers))
+            with _closing_quietly(results):
+                for _ in results:
+                    if self.abort.is_set():
+                        break
 
 
 def _warm_up(warm, parent: int | None = None) -> None:
@@ -162,14 +226,13 @@ def _warm_up(warm, parent: int | None = None) -> None:
 
 
 def _drain_prestart(abort: bool = False) -> None:
-    """Wait for the warm-up tasks of :func:`prestart_workers` (joblib aborts the
-    executor if its generator is dropped unfinished), or with ``abort`` close them."""
+    """Wait for the warm-up tasks of :func:`prestart_workers` (the pool starts
+    once the workers are up), or with ``abort`` only for their thread to stop."""
     while _prestarted:
-        results = _prestarted.pop()
-        with contextlib.suppress(Exception), _closing_quietly(results):
-            if not abort:
-                for _ in results:
-                    pass
+        job = _prestarted.pop()
+        if abort:
+            job.abort.set()
+        job.join()
 
 
 class WorkerDied(Exception):
