@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -71,11 +72,27 @@ def _sigterm_stops():
 
 def main(argv=None):
     args = _parser().parse_args(argv)
+    _start_forkserver(args)
     with _sigterm_stops():
         try:
             return _main(args)
         finally:
             _end_workers()
+
+
+def _start_forkserver(args):
+    """Start the worker processes' forkserver now, before the heavy imports, where
+    the command may need local workers: loading its preload (about a second)
+    then runs beside them (:mod:`spart_uq.forkserver`).  A study that turns out
+    to need no workers (a rerun over its chunks, a method without chunks) ends
+    it again (:func:`spart_uq.studies.run.run_study`)."""
+    if args.command != "run" or args.backend != "loky" or args.scheduler is not None:
+        return
+    if (args.jobs is not None and args.jobs < 2) or (os.cpu_count() or 1) < 2:
+        return
+    from . import forkserver
+    if forkserver.available():
+        forkserver.start(early=True)
 
 
 def _end_workers():

@@ -108,3 +108,9 @@ def worker_state() -> tuple:
     coast = kernels._compiled.get("fixed_spin_coast")
     return (os.getppid(), "spart_uq.runner.worker_preload" in sys.modules,
             bool(coast is not None and coast.signatures))
+
+
+def parent_task(i: int) -> pd.DataFrame:
+    """Chunk i: the pid of the worker that computed it and of that worker's parent."""
+    import os
+    return pd.DataFrame({"chunk": [i], "pid": [os.getpid()], "parent": [os.getppid()]})

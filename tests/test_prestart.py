@@ -5,27 +5,68 @@ import functools
 import os
 
 import pandas as pd
-from joblib.externals.loky import reusable_executor
 
 import _runner_tasks as tasks
 from spart_uq.runner import pools, read_chunks, run_chunks
 
 
-def test_the_chunks_run_on_the_prestarted_workers(tmp_path):
+def test_a_prestart_starts_the_forkserver_and_the_chunks_run_on_its_workers(tmp_path):
+    """With the forkserver, a prestart only starts the server (it preloads what the
+    workers need); the first chunks ask it for the workers, and warm() is not run."""
+    from multiprocessing import forkserver
     warmed = tmp_path / "warmed"
     warmed.mkdir()
     pools.end_workers()
     pools.prestart_workers(2, functools.partial(tasks.record_pid, warmed))
-    assert pools._prestarted                      # started, not waited for
     try:
-        run_chunks(tasks.pid_task, 6, out_dir=tmp_path / "run", fingerprint={"t": 1},
+        server = forkserver._forkserver._forkserver_pid
+        assert server is not None and not pools._prestarted
+        run_chunks(tasks.parent_task, 6, out_dir=tmp_path / "run", fingerprint={"t": 1},
                    jobs=2, progress=False)
-        pids = set(read_chunks(tmp_path / "run", 6).pid)
-        prestarted = {int(p.name) for p in warmed.iterdir()}
-        assert pids and pids <= prestarted and os.getpid() not in pids
-        assert not pools._prestarted              # the pool drained the warm-up
+        table = read_chunks(tmp_path / "run", 6)
+        assert set(table.parent) == {server} and os.getpid() not in set(table.pid)
+        assert len(set(table.pid)) <= 2 and not list(warmed.iterdir())
     finally:
         pools.end_workers()
+
+
+LOKY_CONTEXT = """
+import os, sys, functools, pathlib, tempfile
+sys.path.insert(0, "tests")
+from joblib.externals.loky.backend import context
+context.set_start_method("loky")   # chosen before: the prestart starts warmed workers
+import _runner_tasks as tasks
+from spart_uq.runner import pools, read_chunks, run_chunks
+tmp = pathlib.Path(tempfile.mkdtemp())
+(tmp / "warmed").mkdir()
+pools.prestart_workers(2, functools.partial(tasks.record_pid, tmp / "warmed"))
+print(bool(pools._prestarted))
+run_chunks(tasks.pid_task, 6, out_dir=tmp / "run", fingerprint={"t": 1}, jobs=2,
+           progress=False)
+pids = set(read_chunks(tmp / "run", 6).pid)
+warmed = {int(p.name) for p in (tmp / "warmed").iterdir()}
+print(bool(pids) and pids <= warmed and os.getpid() not in pids, not pools._prestarted)
+pools.prestart_workers(2)
+from joblib.externals.loky import reusable_executor
+processes = list(reusable_executor._executor._processes.values())
+pools.end_workers()
+for p in processes:
+    p.join(timeout=10)
+print(bool(processes), not any(p.is_alive() for p in processes), not pools._prestarted)
+"""
+
+
+def test_without_the_forkserver_the_chunks_run_on_the_prestarted_warmed_workers():
+    """loky's own start method (where a user chose it, or there is no forkserver):
+    the prestart starts the workers and runs warm() in them; end_workers ends them."""
+    import subprocess
+    import sys
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-c", LOKY_CONTEXT], capture_output=True, text=True,
+                         cwd=repo, timeout=300, env={**os.environ, "PYTHONPATH": repo})
+    assert out.stdout.split() == ["True", "True", "True", "True", "True", "True"], (
+        out.stdout + out.stderr)
+    assert "Traceback" not in out.stderr, out.stderr
 
 
 def test_a_failing_warm_up_is_ignored_and_the_results_are_the_same(tmp_path):
@@ -42,16 +83,14 @@ def test_a_failing_warm_up_is_ignored_and_the_results_are_the_same(tmp_path):
                                   read_chunks(tmp_path / "one", 4))
 
 
-def test_end_workers_right_after_a_prestart_ends_them():
+def test_end_workers_right_after_a_prestart_ends_the_server():
+    from multiprocessing import forkserver
     pools.end_workers()
     pools.prestart_workers(2)
-    executor = reusable_executor._executor
-    processes = list(executor._processes.values())
+    server = forkserver._forkserver._forkserver_pid
     pools.end_workers()
+    assert server is not None and forkserver._forkserver._forkserver_pid is None
     assert not pools._prestarted
-    for p in processes:
-        p.join(timeout=10)
-        assert not p.is_alive()
 
 
 def test_one_worker_starts_nothing():
@@ -205,3 +244,44 @@ def test_end_workers_ends_the_forkserver_and_the_next_pool_starts_another(tmp_pa
         assert not psutil.pid_exists(server) or psutil.Process(server).status() == "zombie"
         pids.append(server)
     assert pids[0] != pids[1]
+
+
+def test_an_early_server_is_ended_where_no_pool_used_it():
+    """The command line starts the server before it knows the study; a run that
+    needs no workers ends it, one that used it keeps it until end_workers."""
+    from spart_uq import forkserver
+    pools.end_workers()
+    forkserver.start(early=True)
+    assert forkserver.running()
+    forkserver.stop_unused()
+    assert not forkserver.running()
+    forkserver.start(early=True)
+    forkserver.start()                  # a pool's start: now in use
+    forkserver.stop_unused()
+    assert forkserver.running()
+    pools.end_workers()
+    assert not forkserver.running()
+
+
+def test_the_command_line_starts_the_server_only_where_local_workers_may_run():
+    from spart_uq import forkserver, terminal
+    pools.end_workers()
+    for argv, expected in ((["run", "s.toml", "--jobs", "1"], False),
+                           (["run", "s.toml", "--backend", "dask"], False),
+                           (["check", "s.toml"], False),
+                           (["run", "s.toml", "--jobs", "2"], True)):
+        terminal._start_forkserver(terminal._parser().parse_args(argv))
+        assert forkserver.running() == expected, argv
+        forkserver.stop()
+
+
+def test_a_rerun_over_its_chunks_ends_the_early_server(tmp_path):
+    from spart_uq import forkserver
+    from spart_uq.studies import run_study
+    study = os.path.join(os.path.dirname(os.path.abspath(__file__)), "studies",
+                         "ishigami_sobol.toml")
+    pools.end_workers()
+    run_study(study, out=tmp_path / "o", jobs=2, progress=False)
+    forkserver.start(early=True)        # as `spart-uq run` does before the study is read
+    run_study(study, out=tmp_path / "o", jobs=2, progress=False)
+    assert not forkserver.running()

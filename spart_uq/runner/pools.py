@@ -30,6 +30,7 @@ import warnings
 import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
+from .. import forkserver
 from .store import encode_chunk, store_chunk
 
 __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers",
@@ -37,12 +38,10 @@ __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_wor
 
 #: the warm-up tasks of :func:`prestart_workers`, until a pool or end_workers() drains them
 _prestarted: list = []
-#: what the forkserver imports before it forks the workers (:func:`_fork_from_server`)
-PRELOAD = ["spart_uq.runner.worker_preload"]
 
 
 def _fork_from_server() -> None:
-    """Have loky start its workers from a forkserver that preloads :data:`PRELOAD`.
+    """Have loky start its workers from the forkserver of :mod:`spart_uq.forkserver`.
 
     loky's default start method runs a fresh interpreter per worker, which then
     imports numpy, pandas, pyarrow and numba and loads the kernels: about 1.2 s
@@ -50,15 +49,15 @@ def _fork_from_server() -> None:
     forkserver does that once and forks each worker from itself (loky still
     watches the workers, so a dead one is detected as before).  The server is
     a fresh interpreter too (nothing of this process's threads or state is
-    forked), started with the first worker.  Left alone where a start method has
-    been chosen already, or where the platform has no forkserver.
+    forked).  Left alone where a start method has been chosen already, or
+    where the platform has no forkserver.
     """
     from joblib.externals.loky.backend import context
 
-    if "forkserver" not in context.START_METHODS or context.get_start_method() is not None:
+    if not forkserver.available() or context.get_start_method() is not None:
         return
     context.set_start_method("forkserver")
-    context.get_context("forkserver").set_forkserver_preload(PRELOAD)
+    context.get_context("forkserver").set_forkserver_preload(forkserver.PRELOAD)
 
 
 @contextlib.contextmanager
@@ -113,28 +112,7 @@ def end_workers() -> None:
             with contextlib.suppress(Exception), _quiet_manager_thread():
                 executor.shutdown(wait=True, kill_workers=True)
         _drain_prestart(abort=True)
-    _stop_forkserver()
-
-
-def _stop_forkserver() -> None:
-    """End the forkserver of :func:`_fork_from_server`, once its workers are gone.
-
-    It holds the preloaded modules (about a quarter of a GiB), which a study's
-    analysis and figures, after the last chunk, do not need; the next pool
-    starts a new one.  Never while workers it forked run: loky learns of a
-    worker's exit through the server, and would take them all for dead.
-    SIGTERM first, because forked children of this process (a report's figure
-    drawers) may hold the pipe whose closing would otherwise tell it to go.
-    """
-    from multiprocessing import forkserver
-
-    server = getattr(forkserver, "_forkserver", None)
-    pid = getattr(server, "_forkserver_pid", None)
-    if pid is None:
-        return
-    with contextlib.suppress(Exception):
-        os.kill(pid, signal.SIGTERM)
-        server._stop()
+    forkserver.stop()   # its preloaded modules are not needed after the last pool
 
 
 @contextlib.contextmanager
@@ -168,17 +146,23 @@ def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     loading the kernels a study will use); its errors are ignored, the chunks
     meet them again.  Does nothing for ``workers < 2`` or when already started.
 
-    The forkserver and loky's resource tracker are started here, in this
-    thread, so that they ignore SIGINT as the workers must; the workers are
-    then asked for from a thread, because the server forks the first only
-    once it has loaded :data:`PRELOAD` (about a second, which this thread
-    spends on the trial run and the design instead).
+    Where the workers come from the forkserver (:func:`_fork_from_server`), this
+    only starts the server, which preloads the modules and the default kernels
+    meanwhile, and ``warm`` is not run (a variant's other kernels load with its
+    first chunk).  Otherwise the workers are asked for from a thread.  The
+    forkserver and loky's resource tracker are started in this thread, so that
+    they ignore SIGINT as the workers must.
     """
     if workers < 2 or _prestarted:
         return
     _fork_from_server()
     with _children_ignore_sigint():
         _start_servers()
+    if forkserver.running():
+        # the server preloads what a worker needs, and forks one in milliseconds once
+        # asked: the first chunks ask for them.  Asked for here, from a thread, they
+        # came later: that thread waits for the main one's lock on Python (the design).
+        return
     job = _WarmUp(workers, warm, os.getpid())
     _prestarted.append(job)
     job.start()
@@ -191,8 +175,7 @@ def _start_servers() -> None:
 
     resource_tracker.ensure_running()
     if context.get_start_method() == "forkserver":
-        from multiprocessing import forkserver
-        forkserver.ensure_running()
+        forkserver.start()
 
 
 class _WarmUp(threading.Thread):

@@ -136,15 +136,9 @@ def _prestart(study, out, jobs, backend, scheduler, fresh):
 
     Not where the options are wrong (the checks below refuse them), nor where the
     folder holds an earlier run that may need no model run at all (a rerun)."""
-    method = REGISTRY[study.method]
-    if not method.chunked or backend != "loky" or scheduler is not None:
-        return
-    try:
-        check_pool_options(jobs, backend, scheduler)
-        out_dir = folders.out_folder(out, study)
-    except (TypeError, ValueError, ExecutionError):
-        return
-    if not fresh and (out_dir / "study.toml").exists():
+    if not _needs_workers(study, out, jobs, backend, scheduler, fresh):
+        from .. import forkserver
+        forkserver.stop_unused()   # started by the command line in case: not needed
         return
     from functools import partial
 
@@ -153,6 +147,19 @@ def _prestart(study, out, jobs, backend, scheduler, fresh):
     variants = [(mdl, gain) for _, mdl, gain in study.variants]
     prestart_workers(jobs if jobs is not None else (os.cpu_count() or 1),
                      partial(warm_up, variants, study.needs_gain))
+
+
+def _needs_workers(study, out, jobs, backend, scheduler, fresh):
+    """Whether :func:`_prestart` starts workers for this run (see there)."""
+    method = REGISTRY[study.method]
+    if not method.chunked or backend != "loky" or scheduler is not None:
+        return False
+    try:
+        check_pool_options(jobs, backend, scheduler)
+        out_dir = folders.out_folder(out, study)
+    except (TypeError, ValueError, ExecutionError):
+        return False
+    return fresh or not (out_dir / "study.toml").exists()
 
 
 def probe_study(study, rows=PROBE_ROWS):

@@ -1,0 +1,87 @@
+"""The forkserver that the local worker processes are forked from.
+
+:mod:`spart_uq.runner.pools` has loky start its workers from multiprocessing's
+forkserver, which imports :data:`PRELOAD` once (the store's modules and the
+default model's numba kernels) and forks each worker from itself.  Loading that
+takes the server about a second, so the command line starts it first thing
+(:func:`start`), before its own imports, and the two run side by side.  This
+module imports nothing heavy for that reason.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+import threading
+
+#: what the server imports before it forks the first worker
+PRELOAD = ["spart_uq.runner.worker_preload"]
+
+
+def available() -> bool:
+    """Whether this platform has a forkserver (POSIX)."""
+    return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+_unused: list = []   # [True] while the server runs for an early start() no pool has used
+
+
+def start(early: bool = False) -> None:
+    """Start the server now, if it is not running, with :data:`PRELOAD` to load.
+
+    Started with SIGINT ignored, which it and the workers it forks keep: a
+    Ctrl-C is the command's to handle (it ends them).  In a thread other than
+    the main one, signals cannot be set: the server then starts as it is.
+    ``early``: started in case workers are needed (the command line), which
+    :func:`stop_unused` may take back; a start by a pool marks it used.
+    """
+    from multiprocessing import forkserver
+
+    if early:
+        if not running():
+            _unused[:] = [True]
+    else:
+        _unused.clear()
+    forkserver.set_forkserver_preload(PRELOAD)
+    if threading.current_thread() is not threading.main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def running() -> bool:
+    from multiprocessing import forkserver
+    return getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None) is not None
+
+
+def stop_unused() -> None:
+    """End the server if only an early :func:`start` asked for it: no worker of
+    it can be running then."""
+    if _unused:
+        stop()
+
+
+def stop() -> None:
+    """End the server, if it runs; the next :func:`start` starts a new one.
+
+    It holds the preloaded modules (about a quarter of a GiB).  Never while
+    workers it forked run: loky learns of a worker's exit through the server,
+    and would take them all for dead.  SIGTERM first, because forked children
+    of this process (a report's figure drawers) may hold the pipe whose closing
+    would otherwise tell it to go.
+    """
+    from multiprocessing import forkserver
+
+    _unused.clear()
+    server = getattr(forkserver, "_forkserver", None)
+    pid = getattr(server, "_forkserver_pid", None)
+    if pid is None:
+        return
+    with contextlib.suppress(Exception):
+        os.kill(pid, signal.SIGTERM)
+        server._stop()
