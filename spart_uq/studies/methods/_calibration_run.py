@@ -186,7 +186,10 @@ def _mapper(jobs):
     n = jobs or os.cpu_count() or 1
     if n == 1:
         return map
-    return lambda f, items: Parallel(n_jobs=n, return_as="generator")(
+    # max_nbytes=None: nothing large is sent, and joblib's memory-mapped arrays would
+    # confuse loky's resource tracker where a chunked study of the same process has
+    # set loky's workers to come from the forkserver (runner.pools)
+    return lambda f, items: Parallel(n_jobs=n, return_as="generator", max_nbytes=None)(
         delayed(f)(i) for i in items)
 
 
