@@ -45,6 +45,7 @@ QUICK = {
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
     "test_chunk_task.py": (),
+    "test_summary_select.py": (),
     "test_golden.py": (),   # its slow tests (they run studies) mark themselves
     "test_validation_rules.py": {"test_rule_CLI_EXIT_2", "test_rule_TRIAL_RUN"},
     "test_summary.py": {"test_grouped_intervals_cover_where_the_runs_of_a_group_are_alike"},

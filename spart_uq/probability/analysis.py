@@ -200,17 +200,22 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     from scipy import stats
     z = stats.norm.ppf(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
+    order_stats = intervals and not clustered and v.size > BOOTSTRAP_MAX
+    if order_stats:   # one selection for the quantiles and their intervals' ranks
+        ranks = _order_ranks(v.size, qs, z)
+        quantiles, selected = _select(v, list(qs.values()), ranks)
+    else:             # one selection for the three quantiles, the same values as three calls
+        quantiles = np.quantile(v, list(qs.values()))
     point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
-             # one selection for the three quantiles, the same values as three calls
-             **dict(zip(qs, np.quantile(v, list(qs.values()))))}
+             **dict(zip(qs, quantiles))}
     if not intervals:
         ci = {}
     elif clustered:
         ci = _clustered(v, labels, qs, z, point)
-    elif v.size <= BOOTSTRAP_MAX:
+    elif not order_stats:
         ci = _bootstrap(v, qs, conf_level, num_resamples, seed)
     else:
-        ci = _asymptotic(v, qs, z, point)
+        ci = _asymptotic(v, qs, z, point, selected)
     rows += [(output, k, point[k], *ci.get(k, (np.nan, np.nan))) for k in point]
     probabilities = ((("P(8%<=G<=10%)", (v >= GAIN_BAND[0]) & (v <= GAIN_BAND[1])),
                       ("P(G<0)", v < 0)) if output == "G" else
@@ -288,16 +293,49 @@ def _bootstrap(v, qs, conf_level, num_resamples, seed):
     return out
 
 
-def _asymptotic(v, qs, z, point):
-    n = v.size
-    out = {"mean": (point["mean"] - z * point["sd"] / np.sqrt(n),
-                    point["mean"] + z * point["sd"] / np.sqrt(n))}
+def _order_ranks(n, qs, z):
+    """{quantile: (low rank, high rank)}: the order statistics (0-based) that bound
+    each quantile's distribution-free interval."""
     ranks = {}
     for k, q in qs.items():
         half = z * np.sqrt(n * q * (1 - q))
         ranks[k] = (int(max(np.floor(n * q - half), 0)), int(min(np.ceil(n * q + half), n - 1)))
+    return ranks
+
+
+def _select(v, quantiles, ranks):
+    """``np.quantile(v, quantiles)`` and ``v`` partitioned at those quantiles' and at
+    ``ranks``' order statistics: both from one selection.
+
+    Two selections of 10^7 values (numpy's quantile, then the ranks) took about
+    0.6 s each.  The quantiles are numpy's own 'linear' rule, computed as numpy
+    computes it (virtual index (n - 1) q, its floor and the next order statistic,
+    then numpy's lerp), so the values are the same bit for bit (tested).  For
+    finite values, n >= 2 and 0 <= q < 1, as in :func:`summarize`.
+    """
+    n = v.size
+    virtual = (n - 1) * np.asarray(quantiles, float)
+    below = np.floor(virtual)
+    lo, hi = below.astype(np.intp), (below + 1).astype(np.intp)
+    kth = np.unique(np.concatenate((lo, hi, [r for pair in ranks.values() for r in pair])))
+    s = np.partition(v, kth)
+    a, b, t = s[lo], s[hi], virtual - below
+    diff = b - a
+    out = a + diff * t
+    np.subtract(b, diff * (1 - t), out=out, where=t >= 0.5)
+    return out, s
+
+
+def _asymptotic(v, qs, z, point, selected=None):
+    """The mean's normal interval and each quantile's order-statistic interval;
+    ``selected``: ``v`` partitioned at those ranks already (:func:`_select`)."""
+    n = v.size
+    out = {"mean": (point["mean"] - z * point["sd"] / np.sqrt(n),
+                    point["mean"] + z * point["sd"] / np.sqrt(n))}
+    ranks = _order_ranks(n, qs, z)
     # the order statistics by selection, not a full sort (10^7 values: ~1 s an output)
-    s = np.partition(v, sorted({r for pair in ranks.values() for r in pair}))
+    s = selected if selected is not None else np.partition(
+        v, sorted({r for pair in ranks.values() for r in pair}))
     for k, (lo, hi) in ranks.items():
         out[k] = (s[lo], s[hi])
     return out
