@@ -90,9 +90,26 @@ def _start_forkserver(args):
         return
     if (args.jobs is not None and args.jobs < 2) or (os.cpu_count() or 1) < 2:
         return
+    if _study_method(args.study) in UNCHUNKED:
+        return
     from . import forkserver
     if forkserver.available():
         forkserver.start(early=True)
+
+
+#: the methods that run no chunks (the registry's ``chunked=False``; a test keeps them equal)
+UNCHUNKED = ("calibration", "table1")
+
+
+def _study_method(path):
+    """``[study] method`` of a study file, read with tomllib alone; None where it
+    cannot be read (the study's own checks will say why)."""
+    import tomllib
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh).get("study", {}).get("method")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def _end_workers():

@@ -285,3 +285,17 @@ def test_a_rerun_over_its_chunks_ends_the_early_server(tmp_path):
     forkserver.start(early=True)        # as `spart-uq run` does before the study is read
     run_study(study, out=tmp_path / "o", jobs=2, progress=False)
     assert not forkserver.running()
+
+
+def test_the_command_line_knows_which_methods_run_no_chunks(tmp_path):
+    from spart_uq import forkserver, terminal
+    from spart_uq.studies.methods import REGISTRY
+    assert set(terminal.UNCHUNKED) == {m for m, meth in REGISTRY.items() if not meth.chunked}
+    pools.end_workers()
+    table1 = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                          "studies", "table1.toml")
+    terminal._start_forkserver(terminal._parser().parse_args(["run", table1]))
+    assert not forkserver.running()
+    assert terminal._study_method(tmp_path / "missing.toml") is None
+    (tmp_path / "bad.toml").write_text("[study\n")
+    assert terminal._study_method(tmp_path / "bad.toml") is None
