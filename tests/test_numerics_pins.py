@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 from spart_uq import simulate
+from spart_uq.numerics import coast, mission
 from spart_uq.numerics import switching as sw
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "numerics_missions.json"
@@ -81,21 +82,43 @@ class _Recorder:
         return recorded
 
 
-def record():
+#: cases of no reference check elsewhere, recorded (and checked) with them: (spin,
+#: engine, kw, rows); SPIN_RESTART (test_edge_regimes.py) in strengthening soil, where
+#: the restart's test reads the depth
+EXTRA = [("dynamic", "matched", {}, "SPIN_RESTART", {"alpha": 0.002})]
+
+
+def _extra_cases(rec):
+    import test_edge_regimes
+    from _reference_check import check
+    for spin, engine, kw, name, change in EXTRA:
+        row = dict(getattr(test_edge_regimes, name), **change)
+        rec._wrap(check)(pd.DataFrame([row]), spin, engine, **kw)
+
+
+def record(extra_only=False):
     """Rewrite tests/golden/numerics_missions.json from the current code: the cases of
-    every reference check of test_accuracy.py and test_edge_regimes.py, each checked
-    against the reference as it is recorded."""
+    every reference check of test_accuracy.py and test_edge_regimes.py, and EXTRA, each
+    checked against the reference as it is recorded (``extra_only``: EXTRA appended to
+    the stored cases)."""
     rec = _Recorder()
     tests = Path(__file__).resolve().parent
-    code = pytest.main([str(tests / "test_accuracy.py"), str(tests / "test_edge_regimes.py"),
-                        "-q", "-p", "no:cacheprovider"], plugins=[rec])
-    if code:
-        raise SystemExit(f"the reference checks failed (pytest exit {code}); nothing written")
-    counts = {}
-    for case in rec.cases:
-        key = f"{case['spin']}-{case['engine']}"
-        counts[key] = counts.get(key, 0) + 1
-        case["id"] = f"{key}-{counts[key]}"
+    if extra_only:
+        rec.cases = [c for c in _cases() if not c["id"].startswith("extra-")]
+    else:
+        code = pytest.main([str(tests / "test_accuracy.py"), str(tests / "test_edge_regimes.py"),
+                            "-q", "-p", "no:cacheprovider"], plugins=[rec])
+        if code:
+            raise SystemExit(f"the reference checks failed (pytest exit {code}); nothing written")
+        counts = {}
+        for case in rec.cases:
+            key = f"{case['spin']}-{case['engine']}"
+            counts[key] = counts.get(key, 0) + 1
+            case["id"] = f"{key}-{counts[key]}"
+    n = len(rec.cases)
+    _extra_cases(rec)
+    for i, case in enumerate(rec.cases[n:]):
+        case["id"] = f"extra-{case['spin']}-{case['engine']}-{i + 1}"
     GOLDEN.write_text(json.dumps(rec.cases, indent=1) + "\n")
     print(f"wrote {GOLDEN}: {len(rec.cases)} cases")
 
@@ -383,6 +406,94 @@ def test_switching_two_variables_each_released_by_its_own_test():
 GOLD_WAVY = [10.0, 13.0, 23.76330282271378, 0.0, 1.0393494540361894, 0.0]
 
 
-if __name__ == "__main__":   # python tests/test_numerics_pins.py: rewrite the stored missions
+
+# --------------------------------------------------------------------------
+# coast.py: is the drag cubic positive on (0, v_hi]?
+# --------------------------------------------------------------------------
+
+#: (c3, c2, c1, c0, v_hi, positive on (0, v_hi]) -- every branch of _cubic_positive
+CUBICS = [
+    (1.0, 2.0, 3.0, 4.0, 10.0, True),       # every coefficient > 0: the quick test
+    (1.0, 0.0, -3.0, 1.5, 2.0, False),      # min at V = 1 of -0.5, inside
+    (1.0, 0.0, -3.0, 1.5, 0.4, True),       # the same, v_hi before the dip
+    (1.0, 0.0, -3.0, 2.5, 2.0, True),       # the dip stays at 0.5
+    (1.0, 0.0, -3.0, 2.0, 2.0, False),      # (V - 1)^2 (V + 2): touches 0 at V = 1
+    (1.0, 0.0, -10.0, 1.0, 1.0, False),     # negative at v_hi (min at 1.83, past it)
+    (1.0, 0.0, -3.0, 1.5, 1.0, False),      # v_hi at the minimum itself (-0.5)
+    (1.0, 1.0, 2.0, -1.0, 5.0, False),      # c0 < 0: negative near rest
+    (2.0, 5.0, 2.0, 0.0, 3.0, True),        # c0 = 0, c1 > 0 (Delta = 0): Q/V -> c1 > 0
+    (1.0, 0.0, 0.0, 0.0, 3.0, False),       # c0 = c1 = 0
+    (1.0, 3.0, -1.0, 0.0, 3.0, False),      # c0 = 0, c1 < 0
+    (1.0, 4.0, -2.0, 3.0, 5.0, True),       # c1 < 0, its minimum (at 0.24) above 0
+]
+
+
+def test_cubic_positive_against_its_definition():
+    c3, c2, c1, c0, v_hi, want = (np.array(col) for col in zip(*CUBICS))
+    # every row at once (quick and hard rows mixed), c3 a scalar broadcast against them
+    got = coast._cubic_positive(c3, c2, c1, c0, v_hi)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(coast._cubic_positive(1.0, c2[c3 == 1], c1[c3 == 1],
+                                                        c0[c3 == 1], v_hi[c3 == 1]),
+                                  want[c3 == 1])
+    # one row at a time, and against the cubic on a fine grid of (0, v_hi]
+    for row in CUBICS:
+        a3, a2, a1, a0, hi, w = row
+        one = coast._cubic_positive(*(np.array([v]) for v in row[:5]))
+        assert one.tolist() == [w], row
+        V = np.append(np.linspace(0.0, hi, 200_001)[1:], min(1.0, hi))
+        # where c0 = 0 the depth integrand needs Q/V -> c1 > 0 at rest too (docstring)
+        brute = bool(np.all(((a3 * V + a2) * V + a1) * V + a0 > 0)) and (a0 != 0 or a1 > 0)
+        assert brute == w, row
+
+
+# --------------------------------------------------------------------------
+# mission.py: the numeric V_opt
+# --------------------------------------------------------------------------
+
+def _law_rows(n=4):
+    from spart_uq import model
+    from spart_uq.numerics.rows import Rows
+    rng = np.random.default_rng(3)
+    P = Rows({k: np.full(n, float(v)) for k, v in model.NOMINAL.items()})
+    P.update(F0=rng.uniform(1.5e4, 4e4, n), B=rng.uniform(5, 20, n),
+             Delta=rng.uniform(0, 800, n), b=rng.uniform(0.05, 0.4, n),
+             omega0=rng.uniform(50, 450, n), b1=np.array([0.0, 0.05, 0.0, 0.1]),
+             omega1=np.array([0.0, 150.0, 100.0, 300.0]), I=np.full(n, np.nan))
+    return P
+
+
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+def test_numeric_v_opt_is_the_argmax_of_v_over_f(spin):
+    from spart_uq import model
+    from spart_uq.numerics.rows import Law, rational_coefficients
+    P = _law_rows()
+    law = Law(spin, True)
+    V = mission.v_opt_numeric(law, P)
+    if spin == "none":
+        np.testing.assert_array_equal(V, np.sqrt(P.F0 / P.B))
+        return
+    # the positive root of d(V/F)/dV = 0, the quartic of the docstring, by numpy
+    omega = P.omega0 if spin == "constant" else np.zeros(4)
+    p, c = rational_coefficients(law, P, P.M0, omega)
+    for i in range(4):
+        B, F0, D = P.B[i], P.F0[i], P.Delta[i]
+        roots = np.roots([-p[i] * B, -2 * c[i] * B, p[i] * F0 - c[i] * B * D,
+                          2 * p[i] * F0 * D, c[i] * F0 * D])
+        real = [r.real for r in roots if abs(r.imag) < 1e-9 * abs(r) and r.real > 0]
+        assert len(real) == 1
+        np.testing.assert_allclose(V[i], real[0], rtol=1e-12)
+    # and V/F with the law's own drag is largest there
+    I = model.default_inertia(P.a, P.mu, P.M0)
+    def ratio(v):
+        w = {"constant": P.omega0, "dynamic": 0.0 * v,
+             "routh": model.routh_omega(v, P.M0, I, P.mu)}[spin]
+        return v / model.spin_drag(v, w, 0.0, P.F0, P.B, P.a, P.b, P.Delta, 0.0, P.b1,
+                                   P.omega1)
+    for f in (0.99, 1.01):
+        assert np.all(ratio(V * f) < ratio(V))
+
+
+if __name__ == "__main__":   # python tests/test_numerics_pins.py [--extra]: rewrite the missions
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    record()
+    record(extra_only="--extra" in sys.argv)
