@@ -425,6 +425,14 @@ CUBICS = [
     (1.0, 0.0, 0.0, 0.0, 3.0, False),       # c0 = c1 = 0
     (1.0, 3.0, -1.0, 0.0, 3.0, False),      # c0 = 0, c1 < 0
     (1.0, 4.0, -2.0, 3.0, 5.0, True),       # c1 < 0, its minimum (at 0.24) above 0
+    (1.0, 0.0, -1.0, 0.5, 1.0, True),       # 0 < c0 < 1, min 0.115 at 0.577
+    (1.0, 1.0, 0.5, 0.0, 2.0, True),        # c0 = 0, 0 < c1 < 1
+    (1.0, 0.0, -3.0, 2.0, 1.0, False),      # Q(v_hi) = 0 exactly
+    (1.0, 10.0, -1.0, 1.0, 5.0, True),      # c2 large: min 0.999 at 0.05
+    (1.0, 0.5, -3.0, 1.5, 2.0, False),      # min -0.07 at 0.85 (the other stationary
+                                            # point, -1.18, is a maximum)
+    (2.0, 0.0, -6.0, 3.0, 2.0, False),      # c3 = 2: min -1 at V = 1
+    (1.0, 0.0, -0.2, 0.032, 2.0, False),    # disc = 0.6 < 1: min -0.0024 at 0.258
 ]
 
 
@@ -445,6 +453,24 @@ def test_cubic_positive_against_its_definition():
         # where c0 = 0 the depth integrand needs Q/V -> c1 > 0 at rest too (docstring)
         brute = bool(np.all(((a3 * V + a2) * V + a1) * V + a0 > 0)) and (a0 != 0 or a1 > 0)
         assert brute == w, row
+
+
+def test_rational_antiderivative_says_whether_the_soil_stops_the_penetrator():
+    # Q = (F0 + B V^2)(V + Delta) - M g s (p V + c) with F0 = B = p = c = 1, Delta = 2:
+    # V^3 + 2 V^2 + (1 - Mgs) V + (2 - Mgs); positive on (0, 3] for M g s = 1.9 (min
+    # 0.008 at V = 0.196), not for 2.0 (a root at 0) or 2.5
+    gs = np.array([1.9, 2.0, 2.5, 0.5])
+    one = np.ones(4)
+    G, ok = coast._rational_antiderivative(one, gs, one, one, one, one, 2.0 * one, 3.0 * one)
+    np.testing.assert_array_equal(ok, [True, False, False, True])
+    # and G is the depth integral of M V (p V + c) / Q where it is positive
+    from scipy.integrate import quad
+    with np.errstate(all="ignore"):          # rows 1 and 2 are meaningless
+        between = G.between(np.full(4, 3.0), np.full(4, 0.5))
+    for i in (0, 3):
+        depth = quad(lambda V: V * (V + 1) / ((1 + V * V) * (V + 2) - gs[i] * (V + 1)),
+                     0.5, 3.0, epsabs=0, epsrel=1e-13)[0]
+        np.testing.assert_allclose(between[i], depth, rtol=1e-11)
 
 
 # --------------------------------------------------------------------------
