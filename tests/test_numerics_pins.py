@@ -83,17 +83,23 @@ class _Recorder:
 
 
 #: cases of no reference check elsewhere, recorded (and checked) with them: (spin,
-#: engine, kw, rows); SPIN_RESTART (test_edge_regimes.py) in strengthening soil, where
-#: the restart's test reads the depth
-EXTRA = [("dynamic", "matched", {}, "SPIN_RESTART", {"alpha": 0.002})]
+#: engine, kw, rows): SPIN_RESTART (test_edge_regimes.py) in strengthening soil, where
+#: the restart's test reads the depth; spin lasting into the burn in soils of several
+#: alpha (the spin-down's rows in two step counts)
+EXTRA = [("dynamic", "matched", {}, ("SPIN_RESTART", {"alpha": 0.002})),
+         ("dynamic", "matched", {}, dict(
+             V_ent=[60.0, 80.0, 55.0, 70.0], omega0=[350.0, 400.0, 100.0, 300.0],
+             M0=[533.0, 300.0, 450.0, 500.0], M_ch=[18.0, 60.0, 40.0, 200.0],
+             alpha=[0.0, 0.004, 0.02, 0.05]))]
 
 
 def _extra_cases(rec):
     import test_edge_regimes
     from _reference_check import check
-    for spin, engine, kw, name, change in EXTRA:
-        row = dict(getattr(test_edge_regimes, name), **change)
-        rec._wrap(check)(pd.DataFrame([row]), spin, engine, **kw)
+    for spin, engine, kw, rows in EXTRA:
+        if isinstance(rows, tuple):     # a row of test_edge_regimes, changed
+            rows = {k: [v] for k, v in dict(getattr(test_edge_regimes, rows[0]), **rows[1]).items()}
+        rec._wrap(check)(pd.DataFrame(rows), spin, engine, **kw)
 
 
 def record(extra_only=False):
