@@ -107,6 +107,7 @@ def test_no_process_count_means_every_core(tmp_path, monkeypatch):
 
 
 def test_rank_correlations_are_pandas_spearman_with_ties_and_missing_values():
+    import warnings
     from spart_uq.studies.findings import rank_correlations
     rng = np.random.default_rng(3)
     n = 2000
@@ -115,7 +116,9 @@ def test_rank_correlations_are_pandas_spearman_with_ties_and_missing_values():
     frame["y"] = frame.x + 0.3 * frame.t + rng.normal(0, 0.2, n)
     frame.loc[::7, "y"] = np.nan                       # missing outputs are left out
     got = rank_correlations(frame, ["x", "t", "c"], "y")
-    want = frame[["x", "t", "c"]].corrwith(frame["y"], method="spearman")
+    with warnings.catch_warnings():   # scipy's, for the constant column pandas passes it
+        warnings.simplefilter("ignore")
+        want = frame[["x", "t", "c"]].corrwith(frame["y"], method="spearman")
     np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=1e-12, atol=0)
     assert np.isnan(got["c"]) and got["x"] > 0.3 and got["t"] > 0.3
     frame.loc[::5, "x"] = np.nan                       # a missing input: pandas' own rule
