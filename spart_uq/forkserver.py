@@ -55,6 +55,7 @@ def start(early: bool = False) -> None:
 
 
 def running() -> bool:
+    """Whether a server has been started and not ended by :func:`stop`."""
     from multiprocessing import forkserver
     return getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None) is not None
 

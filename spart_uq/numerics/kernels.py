@@ -102,7 +102,9 @@ def disable():
     Sets :data:`USE_NUMBA` False and ``SPART_UQ_NO_NUMBA=1`` in this process's
     environment, which the workers that joblib or dask start afterwards
     inherit.  (Workers already running keep their own setting: loky reuses its
-    workers between calls.)  The numbers are the same either way.
+    workers between calls; so does the forkserver that spart_uq's pools fork
+    them from, until ``runner.pools.end_workers()`` ends it.)  The numbers are
+    the same either way.
     """
     global USE_NUMBA
     USE_NUMBA = False
