@@ -317,7 +317,8 @@ def _select(v, quantiles, ranks):
     virtual = (n - 1) * np.asarray(quantiles, float)
     below = np.floor(virtual)
     lo, hi = below.astype(np.intp), (below + 1).astype(np.intp)
-    kth = np.unique(np.concatenate((lo, hi, [r for pair in ranks.values() for r in pair])))
+    at = np.array([r for pair in ranks.values() for r in pair], dtype=np.intp)
+    kth = np.unique(np.concatenate((lo, hi, at)))
     s = np.partition(v, kth)
     a, b, t = s[lo], s[hi], virtual - below
     diff = b - a
