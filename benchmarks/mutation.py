@@ -25,6 +25,18 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+#: the calibration tests marked slow in their files (they run the sampler or a study), and
+#: the check of numerics' simulate_arrays against simulate (no calibration code; 70 s)
+CALIBRATION_SLOW = "not (" + " or ".join([
+    "test_simulate_arrays_is_simulate_bit_for_bit",
+    "test_the_study_check_uses_the_adaptive_stage_and_says_so",
+    "test_each_move_samples_the_conjugate_posterior",
+    "test_the_snooker_move_samples_a_correlated_gaussian_in_five_dimensions",
+    "test_the_default_moves_give_a_pinned_chain_and_resume_exactly",
+    "test_an_unconverged_chain_reports_the_full_diagnostics",
+    "test_run_writes_every_output", "test_the_unconverged_warning_is_printed",
+    "test_a_second_run_resumes", "test_montecarlo_takes_the_joint_draws",
+    "test_a_killed_runs_chain"]) + ")"
 #: target -> (modules mutated, test files (and pytest options) run against each mutant).
 #: The selections leave out the slowest tests of a module where faster ones cover it:
 #: under mutmut's tracing, test_simulate_validation's hypothesis tests took 25-200 s each.
@@ -47,6 +59,15 @@ TARGETS = {
                      "spart_uq/probability/shapley.py"],
                     ["tests/test_reliability.py", "tests/test_dependence.py",
                      "tests/test_shapley.py", "tests/test_reliability_pins.py"]),
+    # the calibration files' sampler runs are left out (each runs emcee for thousands of
+    # steps, 5-60 s alone, far longer under mutmut's tracer); tests/test_calibration_pins.py
+    # runs the sampler, the check and the moves on tiny problems instead
+    "calibration": (["spart_uq/probability/calibration.py", "spart_uq/probability/mcmc.py",
+                     "spart_uq/probability/moves.py", "spart_uq/probability/importance.py",
+                     "spart_uq/probability/given_data.py"],
+                    ["tests/test_calibration.py", "tests/test_calibration_check.py",
+                     "tests/test_calibration_speed.py", "tests/test_calibration_study.py",
+                     "tests/test_calibration_pins.py", "-k", CALIBRATION_SLOW]),
     # one core: the runner tests that start worker pools or subprocesses are left out
     # (tests/test_store_pins.py covers in-process what they reach of store.py)
     "store": (["spart_uq/runner/store.py"],

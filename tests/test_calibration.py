@@ -116,6 +116,7 @@ def test_outside_the_prior_or_a_failed_run_is_minus_inf_and_counted():
 def test_make_problem_refuses_by_name(kw, match):
     args = {"priors": _priors(), "tests": TESTS, "observed": {"L_tot": _observed()},
             "sigma": {"L_tot": 1.0}}
+    kw = dict(kw)  # a copy: the parameter itself is reused when the test runs again
     extra = {k: kw.pop(k) for k in list(kw) if k in ("likelihood",)}
     args.update(kw)
     with pytest.raises(ValueError, match=match):
