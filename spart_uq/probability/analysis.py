@@ -200,14 +200,16 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     from scipy import stats
     z = stats.norm.ppf(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
+    # mean and sd first: std's temporary (a copy of the values) is freed before the
+    # selection's copy is made, not held beside it
+    point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan}
     order_stats = intervals and not clustered and v.size > BOOTSTRAP_MAX
     if order_stats:   # one selection for the quantiles and their intervals' ranks
         ranks = _order_ranks(v.size, qs, z)
         quantiles, selected = _select(v, list(qs.values()), ranks)
     else:             # one selection for the three quantiles, the same values as three calls
         quantiles = np.quantile(v, list(qs.values()))
-    point = {"mean": v.mean(), "sd": v.std(ddof=1) if v.size > 1 else np.nan,
-             **dict(zip(qs, quantiles))}
+    point.update(zip(qs, quantiles))
     if not intervals:
         ci = {}
     elif clustered:
