@@ -309,8 +309,9 @@ def _select(v, quantiles, ranks):
     """``np.quantile(v, quantiles)`` and ``v`` partitioned at those quantiles' and at
     ``ranks``' order statistics: both from one selection.
 
-    Two selections of 10^7 values (numpy's quantile, then the ranks) took about
-    0.6 s each.  The quantiles are numpy's own 'linear' rule, computed as numpy
+    A selection of many values costs as much as a pass over them all, and a
+    summary needed two (numpy's quantile, then the ranks).  The quantiles are
+    numpy's own 'linear' rule, computed as numpy
     computes it (virtual index (n - 1) q, its floor and the next order statistic,
     then numpy's lerp), so the values are the same bit for bit (tested).  For
     finite values, n >= 2 and 0 <= q < 1, as in :func:`summarize`.
@@ -336,9 +337,8 @@ def _asymptotic(v, qs, z, point, selected=None):
     out = {"mean": (point["mean"] - z * point["sd"] / np.sqrt(n),
                     point["mean"] + z * point["sd"] / np.sqrt(n))}
     ranks = _order_ranks(n, qs, z)
-    # the order statistics by selection, not a full sort (10^7 values: ~1 s an output)
-    s = selected if selected is not None else np.partition(
-        v, sorted({r for pair in ranks.values() for r in pair}))
+    # the order statistics by selection, not a full sort
+    s = selected if selected is not None else _select(v, [], ranks)[1]
     for k, (lo, hi) in ranks.items():
         out[k] = (s[lo], s[hi])
     return out

@@ -44,8 +44,8 @@ def _fork_from_server() -> None:
     """Have loky start its workers from the forkserver of :mod:`spart_uq.forkserver`.
 
     loky's default start method runs a fresh interpreter per worker, which then
-    imports numpy, pandas, pyarrow and numba and loads the kernels: about 1.2 s
-    of CPU each, which on two cores competes with the command's own work.  The
+    imports numpy, pandas, pyarrow and numba and loads the kernels, each worker
+    on its own, and on two cores that competes with the command's own work.  The
     forkserver does that once and forks each worker from itself (loky still
     watches the workers, so a dead one is detected as before).  The server is
     a fresh interpreter too (nothing of this process's threads or state is
@@ -159,9 +159,9 @@ def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     with _children_ignore_sigint():
         _start_servers()
     if forkserver.running():
-        # the server preloads what a worker needs, and forks one in milliseconds once
-        # asked: the first chunks ask for them.  Asked for here, from a thread, they
-        # came later: that thread waits for the main one's lock on Python (the design).
+        # the server preloads what a worker needs and forks one at once when asked, so
+        # the first chunks ask for them; a thread asking now would wait behind this
+        # one's hold on the interpreter (the design) and get them later, not sooner
         return
     job = _WarmUp(workers, warm, os.getpid())
     _prestarted.append(job)
@@ -274,9 +274,7 @@ def _watch_parent(parent: int | None) -> None:
 def _exists(pid: int) -> bool:
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:   # another user's process took the number: ours is gone
+    except (ProcessLookupError, PermissionError):   # gone, or its number reused by another user
         return False
     return True
 

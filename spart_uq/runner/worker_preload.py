@@ -3,9 +3,8 @@
 Imported by the forkserver that :mod:`spart_uq.runner.pools` starts: each loky
 worker is then forked from that server with numpy, pandas, pyarrow, the package
 and the base variant's numba kernels already loaded, instead of importing and
-loading them itself (about 1.2 s of CPU per worker on this project's machine;
-docs/benchmarks.md).  Importing it anywhere else costs the same once and
-changes nothing.
+loading them itself (docs/benchmarks.md).  Importing it anywhere else costs
+the same once and changes nothing.
 """
 from __future__ import annotations
 

@@ -116,8 +116,8 @@ def rank_correlations(sample, inputs, output):
     (a DataFrame), the rows where ``output`` is missing left out: a Series by input.
 
     The values of ``sample[inputs].corrwith(sample[output], method="spearman")``,
-    with each column ranked once rather than once per pair (scipy's spearmanr
-    ranks both columns of every pair; 4-5 times the time on 10^5 rows).  Where
+    with each column ranked once rather than once per pair (scipy's spearmanr,
+    which pandas calls, ranks both columns of every pair).  Where
     an input has missing values, pandas' pairwise rule is used as it is.
     """
     inputs = list(inputs)

@@ -111,7 +111,7 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
                            on_chunk=assembler.ready, **opts)
         result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
         result.runs[name] = stats
-    if last and stats.backend in ("loky", "sequential", ""):
+    if last and stats.backend != "dask":
         # the analysis's peak memory without the idle workers' and the forkserver's
         # (started for a run that turned out to fit in one chunk, or to be complete)
         end_workers()
