@@ -139,6 +139,18 @@ def select_modules(target, only):
     return [f for f in target_files(target) if Path(f).name in only or f in only]
 
 
+def scratch_folder(scratch, target, only=None):
+    """The scratch copy of one run: ``scratch``/target, or target+modules with ``only``.
+
+    Two runs of one target on different modules (``--only coast.py`` and ``--only
+    simulate.py``) may be made at once by different people; each gets its own folder,
+    since ``prepare`` first deletes the folder it copies into.
+    """
+    if not only:
+        return scratch / target
+    return scratch / "+".join([target] + [Path(m).stem for m in sorted(only)])
+
+
 def verdicts(work):
     """{mutant name: verdict} from mutmut's result files in ``work``/mutants."""
     from mutmut.stats import status_by_exit_code
@@ -155,7 +167,7 @@ def run_target(target, max_children, keep, scratch=SCRATCH, only=None):
     if only and not select_modules(target, only):
         print(f"{target}: none of {', '.join(only)} in it; skipped")
         return 0, 0
-    work = scratch / target
+    work = scratch_folder(scratch, target, only)
     prepare(target, work, only)
     t = time.perf_counter()
     log = work / "mutmut.log"   # mutmut's progress, to follow a long run with `tail -f`
@@ -190,7 +202,8 @@ def main(argv=None):
     p.add_argument("--scratch", type=Path, default=SCRATCH,
                    help=f"folder of the scratch copies (default {SCRATCH})")
     p.add_argument("--keep", action="store_true",
-                   help=f"keep {SCRATCH}/<target>/mutants, to inspect with `mutmut show NAME`")
+                   help=f"keep the mutants ({SCRATCH}/<target>/mutants, or <target>+<modules> with "
+                        "--only), to inspect with `mutmut show NAME`")
     args = p.parse_args(argv)
     unknown = sorted(set(args.targets) - set(TARGETS))
     if unknown:
