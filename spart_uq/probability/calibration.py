@@ -48,7 +48,9 @@ def log_prior(dist: Distribution, x):
             out = np.full(x.shape, -np.log(p["high"] - p["low"]))
         elif dist.name == "triangular":
             lo, c, hi = p["low"], p["mode"], p["high"]
-            up = np.where(x < c, (x - lo) / (c - lo), (hi - x) / (hi - c))
+            # at the mode the peak itself: (hi - x) / (hi - c) is 0/0 there when c == hi
+            up = np.where(x < c, (x - lo) / (c - lo),
+                          np.where(x > c, (hi - x) / (hi - c), 1.0))
             out = np.log(2 * np.clip(up, 0, None) / (hi - lo))
         elif dist.name in ("normal", "truncnorm"):
             z = (x - p["mean"]) / p["sd"]

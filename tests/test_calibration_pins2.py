@@ -1,0 +1,331 @@
+"""The calibration's posterior and sampler start, pinned where the first pins left survivors.
+
+Written from mutation testing (docs/mutation.md, fourth session, target
+``calibration``): every refusal of :func:`~spart_uq.probability.calibration.make_problem`
+compared whole; the problem it builds; ``log_prior`` and ``LogPosterior.log_prior``
+at the ends of each support and input range; ``predict`` with nothing varying
+between tests; the sampler's start (the polish, the Laplace covariance, the ball)
+against their definitions on small problems.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from spart_uq.probability import calibration as cal
+from spart_uq.probability.distributions import make_distribution as md
+
+
+def uniform(lo, hi):
+    return md("x", {"dist": "uniform", "low": lo, "high": hi})
+
+
+PRI = {"F0": uniform(20000.0, 34000.0)}
+TESTS = {"M0": np.array([300.0, 450.0]), "V_ent": np.array([300.0, 320.0])}
+OBS = {"L_tot": np.array([50.0, 60.0])}
+
+_LOG_MASS = np.log(stats.norm.cdf(1.0) - stats.norm.cdf(-0.5)) + 0.5 * np.log(2 * np.pi)
+_SIG_TAIL = "; use lognormal, uniform or truncnorm on positive values"
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"likelihood": "cauchy"}, "likelihood: must be one of normal, student_t; got 'cauchy'"),
+    ({"nu": 0}, "nu: must be a number > 0; got 0"),
+    ({"nu": True}, "nu: must be a number > 0; got True"),
+    ({"nu": "4"}, "nu: must be a number > 0; got '4'"),
+    ({"nu": float("nan")}, "nu: must be a number > 0; got nan"),
+    ({"observed": {}}, "study.outputs: name at least one observed output"),
+    ({"observed": {"L_twin": [1.0, 2.0]}},
+     "study.outputs: 'L_twin' cannot be observed; allowed: L_in, L_vopt, L_ps, L_v0, L_tot, "
+     "T_ps, V_opt, omega_end, G"),
+    ({"observed": {"L_tot": []}}, "data: no tests (no data rows)"),
+    ({"observed": {"L_tot": [[1.0, 2.0]]}}, "data: no tests (no data rows)"),
+    ({"observed": {"L_tot": [np.nan, np.nan]}},
+     "data.L_tot: output 'L_tot' has no observation in any test; give it a column with values "
+     "or remove it from study.outputs"),
+    ({"observed": {"L_tot": [1.0, 2.0], "T_ps": [1.0, 2.0, 3.0]},
+      "sigma": {"L_tot": 1.0, "T_ps": 1.0}},
+     "data: observed outputs have different lengths [2, 3]"),
+    ({"observed": {"L_tot": [1.0, np.nan, 3.0], "T_ps": [1.0, np.nan, np.nan]},
+      "sigma": {"L_tot": 1.0, "T_ps": 1.0}, "tests": {}},
+     "data: test 2 has no observation of L_tot, T_ps; remove it or give a value"),
+    ({"tests": {"colour": [1.0, 2.0]}},
+     "data.colour: not an input of simulate nor an observed output"),
+    ({"tests": {"F0": [1.0, 2.0]}},
+     "data.F0: also a calibrated input [inputs.F0]; an input is measured per test or "
+     "calibrated, not both"),
+    ({"tests": {"M0": [1.0]}}, "data.M0: needs a finite number in each of the 2 tests"),
+    ({"tests": {"M0": [1.0, np.inf]}}, "data.M0: needs a finite number in each of the 2 tests"),
+    ({"tests": {"V_ent": [300.0, -5.0]}},
+     "data.V_ent: test 2: input 'V_ent' must be finite and in [0, inf); row 1 is -5.0"),
+    ({"tests": {"beta_deg": [45.0, 90.0]}},
+     "data.beta_deg: test 2: input 'beta_deg' must be finite and in (0, 90); row 1 is 90.0"),
+    ({"tests": {"M_ch": [0.0, 600.0]}},
+     "data.M_ch: test 2: M_ch must be below M0 (the propellant is part of the mass)"),
+    ({"tests": {"M0": [300.0, 10.0]}},
+     "data.M_ch: test 2: M_ch must be below M0 (the propellant is part of the mass)"),
+    ({"tests": {"M_ch": [0.0, 533.0]}},            # the nominal M0: equal is refused too
+     "data.M_ch: test 2: M_ch must be below M0 (the propellant is part of the mass)"),
+    ({"tests": {}, "fixed": {"M0": 10.0}},
+     "data.M_ch: test 1: M_ch must be below M0 (the propellant is part of the mass)"),
+    ({"tests": {"M0": [300.0, 450.0]}, "fixed": {"M_ch": 400.0}},
+     "data.M_ch: test 1: M_ch must be below M0 (the propellant is part of the mass)"),
+    ({"sigma": {"L_tot": -1.0}},
+     "data.sigma_L_tot: test 1: a measurement error must be a number > 0 [unit of L_tot]; got -1"),
+    ({"sigma": {"L_tot": [1.0, 0.0]}},
+     "data.sigma_L_tot: test 2: a measurement error must be a number > 0 [unit of L_tot]; got 0"),
+    ({"sigma": {"L_tot": [1.0, np.nan]}},
+     "data.sigma_L_tot: test 2: a measurement error must be a number > 0 [unit of L_tot]; "
+     "got nan"),
+    ({"sigma": {}},
+     "data.sigma_L_tot: the measurement error of L_tot is missing; give sigma_L_tot in [data] "
+     "(a number or a column) or [inputs.sigma_L_tot]"),
+    ({"priors": dict(PRI, sigma_L_tot=uniform(0.1, 5.0))},
+     "data.sigma_L_tot: given, and also [inputs.sigma_L_tot]; give one"),
+    ({"priors": dict(PRI, sigma_L_tot=md("s", {"dist": "normal", "mean": 1.0, "sd": 0.5})),
+      "sigma": {}},
+     "inputs.sigma_L_tot: a measurement error must be > 0; its prior normal(mean=1, sd=0.5) "
+     "reaches -inf" + _SIG_TAIL),
+    ({"priors": dict(PRI, sigma_L_tot=uniform(-1.0, 5.0)), "sigma": {}},
+     "inputs.sigma_L_tot: a measurement error must be > 0; its prior uniform(low=-1, high=5) "
+     "reaches -1" + _SIG_TAIL),
+    ({"priors": dict(PRI, sigma_T_ps=uniform(0.1, 5.0))},
+     "inputs.sigma_T_ps: no observed output 'T_ps' to be its measurement error"),
+    ({"priors": dict(PRI, colour=uniform(0.1, 5.0))}, "inputs.colour: not an input of simulate"),
+    ({"priors": {}}, "inputs: name at least one input to calibrate, e.g. [inputs.F0]"),
+])
+def test_make_problem_messages_whole(kw, message):
+    args = dict(priors=PRI, tests=TESTS, observed=OBS, sigma={"L_tot": 1.0}) | kw
+    with pytest.raises(ValueError) as e:
+        cal.make_problem(args.pop("priors"), args.pop("tests"), args.pop("observed"),
+                         args.pop("sigma"), **args)
+    assert str(e.value) == message
+
+
+def test_make_problem_builds_every_field():
+    ln = md("s", {"dist": "lognormal", "mu": 0.0, "sigma": 0.5})      # support from 0: allowed
+    pri = {"sigma_T_ps": uniform(0.0, 1.0), "B": uniform(8.0, 14.0), "sigma_L_tot": ln,
+           "F0": PRI["F0"], "nu": uniform(0.5, 0.6)}
+    obs = {"L_tot": [50, 60, np.nan], "T_ps": [np.nan, 0.5, 0.6], "V_opt": [1.0, 2.0, 3.0]}
+    tests = {"M0": [300, 450, 500], "M_ch": [0, 0, 10]}
+    # a sigma where its output is not observed is not read: NaN or 0 are taken as 1
+    sigma = {"L_tot": "sigma_L_tot", "V_opt": [0.5, 0.25, 2.0], "T_ps": None}
+    gain = {"twin_drag": "poncelet"}
+    p = cal.make_problem(pri, tests, obs, sigma, fixed={"D": 0.2}, likelihood="student_t",
+                         nu=3, model_options={"spin": "none"}, gain=gain)
+    assert p.names == ("B", "F0", "nu", "sigma_T_ps", "sigma_L_tot")
+    assert p.priors == (pri["B"], pri["F0"], pri["nu"], pri["sigma_T_ps"], ln)
+    assert p.model_names == ("B", "F0", "nu") and p.n_tests == 3
+    assert list(p.tests) == ["M0", "M_ch"] and list(p.observed) == ["L_tot", "T_ps", "V_opt"]
+    for k in p.tests:
+        assert p.tests[k].dtype == np.float64
+        np.testing.assert_array_equal(p.tests[k], tests[k])
+    for k in p.observed:
+        assert p.observed[k].dtype == np.float64
+        np.testing.assert_array_equal(p.observed[k], obs[k])
+    assert p.sigma["L_tot"] == "sigma_L_tot" and p.sigma["T_ps"] == "sigma_T_ps"
+    np.testing.assert_array_equal(p.sigma["V_opt"], [0.5, 0.25, 2.0])
+    assert p.fixed == {"D": 0.2} and p.model == {"spin": "none"} and p.gain == gain
+    assert p.gain is not gain and p.likelihood == "student_t"
+    assert p.nu == 3.0 and type(p.nu) is float
+    q = cal.make_problem(PRI, {}, {"L_tot": [50.0, np.nan], "T_ps": [np.nan, 1.0]},
+                         {"L_tot": [2.0, np.nan], "T_ps": [0.0, 0.5]})
+    np.testing.assert_array_equal(q.sigma["L_tot"], [2.0, 1.0])
+    np.testing.assert_array_equal(q.sigma["T_ps"], [1.0, 0.5])
+    assert (q.likelihood, q.nu, q.model, q.gain, q.fixed, q.tests) == (
+        "normal", 4.0, {}, None, {}, {})
+
+
+@pytest.mark.parametrize("spec, x, want", [
+    # every support closed at both ends, open just outside
+    ({"dist": "uniform", "low": 1.0, "high": 3.0},
+     [np.nextafter(1.0, 0.0), 1.0, 2.0, 3.0, np.nextafter(3.0, 4.0)],
+     [-np.inf, -np.log(2.0), -np.log(2.0), -np.log(2.0), -np.inf]),
+    ({"dist": "triangular", "low": 1.0, "mode": 1.5, "high": 3.0},
+     [1.0, 1.25, 1.5, 2.25, 3.0, 3.5],
+     [-np.inf, np.log(0.5), 0.0, np.log(0.5), -np.inf, -np.inf]),
+    # the mode at an end: the peak, 2 / (high - low), at that end (was NaN at high)
+    ({"dist": "triangular", "low": 1.0, "mode": 1.0, "high": 3.0},
+     [np.nextafter(1.0, 0.0), 1.0, 2.0, 3.0], [-np.inf, 0.0, np.log(0.5), -np.inf]),
+    ({"dist": "triangular", "low": 1.0, "mode": 3.0, "high": 3.0},
+     [1.0, 2.0, 3.0, np.nextafter(3.0, 4.0)], [-np.inf, np.log(0.5), 0.0, -np.inf]),
+    ({"dist": "truncnorm", "mean": 2.0, "sd": 1.0, "low": 1.5, "high": 3.0},
+     [np.nextafter(1.5, 0.0), 1.5, 3.0, np.nextafter(3.0, 4.0)],
+     [-np.inf, -0.125 - _LOG_MASS, -0.5 - _LOG_MASS, -np.inf]),
+    ({"dist": "lognormal", "mu": 0.5, "sigma": 0.3}, [-1.0, 0.0, 1.0, np.exp(0.5)],
+     [-np.inf, -np.inf, -0.5 * (0.5 / 0.3) ** 2 - np.log(0.3) - 0.5 * np.log(2 * np.pi),
+      -np.log(0.3) - 0.5 * np.log(2 * np.pi) - 0.5]),
+    ({"dist": "normal", "mean": 2.0, "sd": 0.4}, [-np.inf, -1e150, 2.0, 2.4],
+     [-np.inf, -3.125e300, -np.log(0.4) - 0.5 * np.log(2 * np.pi),
+      -0.5 - np.log(0.4) - 0.5 * np.log(2 * np.pi)]),
+])
+def test_log_prior_at_the_ends_of_each_support(spec, x, want):
+    d = md("x", spec)
+    with np.errstate(all="raise"):
+        got = cal.log_prior(d, np.array(x))
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+    assert got.dtype == np.float64
+    # integers are densities at those values, and a scalar gives a 0-d array
+    assert cal.log_prior(d, 2) == pytest.approx(cal.log_prior(d, np.array([2.0]))[0], rel=1e-15)
+
+
+def test_log_posterior_s_prior_at_the_ends_of_each_input_range():
+    wide = md("x", {"dist": "normal", "mean": 0.0, "sd": 100.0})
+    names = ("beta_deg", "theta_deg", "M_ch", "k_rot", "sigma_L_tot")
+    pri = {k: wide for k in names[:-1]} | {"sigma_L_tot": uniform(-1.0, 1.0)}
+    problem = cal.CalibrationProblem(names, tuple(pri[k] for k in names), {}, {},
+                                     {"L_tot": np.ones(1)}, {"L_tot": "sigma_L_tot"})
+    lp = cal.LogPosterior(problem)
+    inside = [45.0, 0.0, 1.0, 0.5, 0.5]
+    rows, finite = [inside], [True]
+    # (column, value, inside the range?): beta_deg (0, 90), theta_deg [-90, 90], M_ch [0, inf),
+    # k_rot [0, 1); sigma_ has no range of its own, only its prior's support
+    for j, v, ok in [(0, 0.0, False), (0, 90.0, False), (0, 1e-9, True), (1, -90.0, True),
+                     (1, 90.0, True), (1, 90.5, False), (2, 0.0, True), (2, -1e-9, False),
+                     (3, 0.0, True), (3, 1.0, False), (4, -0.5, True), (4, 1.5, False)]:
+        rows.append(inside[:j] + [v] + inside[j + 1:])
+        finite.append(ok)
+    got = lp.log_prior(np.array(rows))
+    np.testing.assert_array_equal(np.isfinite(got), finite)
+    want = [sum(float(cal.log_prior(d, x)) for d, x in zip(problem.priors, r))
+            for r in np.array(rows)[finite]]
+    np.testing.assert_allclose(got[finite], want, rtol=1e-14)
+    assert (got[~np.array(finite)] == -np.inf).all()
+    assert lp.log_prior(inside).shape == (1,)          # one row as a 1-d array
+    assert lp.n_evals == 0                             # the prior alone is not an evaluation
+
+
+def test_predict_where_nothing_varies_between_tests():
+    from spart_uq import model, simulate
+    # only the measurement error calibrated, no per-test input: the nominal model in each cell
+    problem = cal.make_problem({"sigma_L_tot": uniform(0.5, 2.0)}, {},
+                               {"L_tot": [50.0, 60.0], "T_ps": [1.0, np.nan]},
+                               {"T_ps": 0.1}, fixed={"F0": 30000.0})
+    out = cal.predict(problem, np.array([[1.0], [1.5], [0.7]]))
+    ref = simulate({**model.NOMINAL, "F0": 30000.0})
+    assert sorted(out) == ["L_tot", "T_ps", "ok"]
+    for o in ("L_tot", "T_ps"):
+        assert out[o].shape == (3, 2)
+        np.testing.assert_allclose(out[o], ref[o].iloc[0], rtol=1e-13)
+    assert out["ok"].dtype == bool and out["ok"].all() and out["ok"].shape == (3, 2)
+    # one row of theta as a 1-d array
+    np.testing.assert_array_equal(cal.predict(problem, [1.0])["L_tot"], out["L_tot"][:1])
+    lp = cal.LogPosterior(problem)
+    ll = lp.log_likelihood(np.array([[1.0], [2.0]]))
+    r = (np.array([50.0, 60.0]) - ref["L_tot"].iloc[0]) / np.array([[1.0], [2.0]])
+    t = (1.0 - ref["T_ps"].iloc[0]) / 0.1
+    want = (-0.5 * r * r - 0.5 * np.log(2 * np.pi) - np.log([[1.0], [2.0]])).sum(axis=1) + (
+        -0.5 * t * t - 0.5 * np.log(2 * np.pi) - np.log(0.1))
+    np.testing.assert_allclose(ll, want, rtol=1e-12)
+    assert lp.counts() == {"walker evaluations": 2, "outside the prior or a range": 0,
+                           "failed model runs (status not ok)": 0, "model runs": 4}
+
+
+# --- mcmc.py: the checkpoint, the transform ----------------------------------------------------
+
+def test_checkpoint_sha_is_of_the_sorted_fingerprint_and_segments_of_any_lengths(tmp_path):
+    import hashlib
+    import json
+
+    from spart_uq.probability import mcmc
+    a = mcmc.Checkpoint(tmp_path, {"seed": 1, "walkers": 8, "data": [1, 2]})
+    b = mcmc.Checkpoint(tmp_path, {"data": [1, 2], "walkers": 8, "seed": 1})
+    want = hashlib.sha256(b'{"data": [1, 2], "seed": 1, "walkers": 8}').hexdigest()
+    assert a.sha == b.sha == want
+    assert json.dumps(b.fingerprint) == '{"data": [1, 2], "walkers": 8, "seed": 1}'
+    rs = np.random.RandomState(1).get_state()
+    pos = np.random.default_rng(1).random((9, 2, 1))
+    for first, stop in ((0, 3), (3, 5), (5, 9)):        # three segments of 3, 2 and 4 steps
+        a.save(first, pos[first:stop], np.full((stop - first, 2), float(first)), np.ones(2), rs)
+    p, lp, acc, _ = b.load()                           # the other key order reads them
+    np.testing.assert_array_equal(p, pos)
+    np.testing.assert_array_equal(lp[:, 0], [0, 0, 0, 3, 3, 5, 5, 5, 5])
+    np.testing.assert_array_equal(acc, [3.0, 3.0])
+
+
+def test_checkpoint_makes_its_folders_and_writes_the_manifest_s_text(tmp_path):
+    from spart_uq.probability import mcmc
+    folder = tmp_path / "out" / "calibration" / "chain"
+    store = mcmc.Checkpoint(folder, {"seed": 3})
+    rs = np.random.RandomState(1).get_state()
+    store.save(0, np.zeros((1, 2, 1)), np.zeros((1, 2)), np.zeros(2), rs)
+    assert (folder / "manifest.json").read_bytes() == (
+        b'{\n "sha256": "' + store.sha.encode() + b'",\n "fingerprint": {\n  "seed": 3\n }\n}')
+    with np.load(folder / "segment-00000000.npz") as z:
+        assert sorted(z.files) == ["accepted", "log_prob", "positions", "rs_cached", "rs_gauss",
+                                   "rs_key", "rs_pos"]
+        assert z["rs_key"].dtype == np.uint32
+
+
+def test_prior_transform_of_a_plain_posterior_warns_nowhere_it_is_minus_inf():
+    import warnings
+
+    from spart_uq.probability import mcmc
+
+    class Walled:               # no log_likelihood: the transform takes log p - log prior
+        def __call__(self, x):
+            return np.where(x[:, 0] > 0, -np.inf, -0.5 * (x * x).sum(axis=1))
+
+        def log_prior(self, x):
+            return np.where(np.atleast_2d(x)[:, 0] > 0, -np.inf, 0.0)
+    zt = mcmc.PriorTransform(Walled(), (md("a", {"dist": "normal", "mean": 0.0, "sd": 1.0}),))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = zt(np.array([[1.0], [-2.0]]))
+    np.testing.assert_array_equal(out, [-np.inf, -4.0])
+
+
+def test_read_posterior_of_integer_columns_is_float(tmp_path):
+    import pandas as pd
+    path = tmp_path / "posterior.parquet"
+    pd.DataFrame({"walker": [0, 1], "F0": [1, 2], "M0": [3, 4]}).to_parquet(path)
+    data = cal.read_posterior(path)
+    assert data.dtype == np.float64
+    np.testing.assert_array_equal(data, [[1.0, 3.0], [2.0, 4.0]])
+
+
+class Counted:
+    """log N(x; (1, -0.5), diag(0.25, 4)) over rows; counts the calls and rows."""
+
+    def __init__(self):
+        self.calls = self.rows = 0
+
+    def __call__(self, x):
+        x = np.atleast_2d(x)
+        self.calls += 1
+        self.rows += x.shape[0]
+        return -0.5 * (((x - [1.0, -0.5]) / [0.5, 2.0]) ** 2).sum(axis=1)
+
+
+#: 8 walkers' start, integers (a float copy of them starts the same chain)
+INIT = np.array([[1, 0], [0, -1], [2, 1], [1, -2], [0, 0], [2, -1], [1, 1], [1, -1]])
+
+
+@pytest.mark.filterwarnings("ignore:More chains:UserWarning")   # arviz, on a chain this short
+def test_a_resumed_chain_reads_its_log_probabilities_and_calls_nothing_twice(tmp_path, capsys):
+    import re
+
+    from spart_uq.probability import mcmc
+    lp = Counted()
+    kw = dict(seed=5, target_ess=10**6, moves="stretch")
+    whole = mcmc.run_chain(lp, ("a", "b"), INIT.astype(float), max_steps=14, progress=False, **kw)
+    assert (lp.calls, lp.rows) == (1 + 2 * 14, 8 + 8 * 14)   # the start, then a half a call
+    assert capsys.readouterr().err == ""
+    # stopped after step 10, where walker 2 had moved and is then held at step 11: resumed
+    # with the log-probabilities of another step, it would move or keep the wrong one
+    part = mcmc.run_chain(lp, ("a", "b"), INIT, folder=tmp_path, max_steps=10, **kw)
+    err = capsys.readouterr().err
+    assert re.search(r"(^|\r)calibration:  *\d+%\|", err) and "10/10 [" in err
+    np.testing.assert_array_equal(part.positions, whole.positions[:10])   # integers as floats
+    moved = np.any(np.diff(whole.positions, axis=0) != 0, axis=2)
+    assert moved[8, 2] and not moved[9, 2]
+    lp.calls = lp.rows = 0
+    resumed = mcmc.run_chain(lp, ("a", "b"), None, folder=tmp_path, max_steps=14,
+                             progress=False, **kw)
+    assert (lp.calls, lp.rows) == (2 * 4, 8 * 4)            # the stored log-probabilities read
+    assert resumed.resumed_at == 10
+    np.testing.assert_array_equal(resumed.positions, whole.positions)
+    np.testing.assert_array_equal(resumed.log_prob, whole.log_prob)
+    np.testing.assert_array_equal(resumed.accepted, whole.accepted)
+    np.testing.assert_array_equal(whole.log_prob, lp(whole.positions.reshape(-1, 2)).reshape(14, 8))
