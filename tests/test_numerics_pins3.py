@@ -1,0 +1,305 @@
+"""The burn's, coast's and mission's own choices against their definitions (docs/mutation.md,
+target ``numerics``, the fourth session).
+
+The stored missions of test_numerics_pins.py pin the numbers at rtol 1e-12, but a rule
+that picks a step count only shows where a row sits at its boundary, and none of the
+stored rows does.  Here the step-count rules of the matched burn are checked on rows
+placed just either side of each power of 2 (so a change of the quantity whose log2
+sets the count, by a relative 1e-7 or more either way, moves a count), and at the caps.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spart_uq import model
+from spart_uq.numerics import burn
+from spart_uq.numerics.rows import Law, Rows, State
+
+#: how far either side of a boundary the rows sit (relative); far above rounding
+EPS = 1e-7
+
+
+def nominal_rows(n, **cols):
+    """n rows of the nominal SPART (gravity straight down, I the default a mu M), with
+    ``cols`` replaced, as simulate builds them (mu, gs and V_opt derived)."""
+    P = Rows({k: np.full(n, float(v)) for k, v in model.NOMINAL.items()})
+    P.update({k: np.broadcast_to(np.asarray(v, float), (n,)).copy() for k, v in cols.items()})
+    P["I"] = np.full(n, np.nan)
+    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
+    P["gs"] = np.full(n, model.G_EARTH)
+    P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
+    return P
+
+
+def rest(n, omega=0.0):
+    """The state at the start of a burn at depth 0."""
+    return State(np.zeros(n), np.zeros(n), np.zeros(n), np.full(n, float(omega)))
+
+
+def targets(top):
+    """Values just either side of 1, 2, 4, ..., 2^top, and 0.5 (no doubling)."""
+    powers = 2.0 ** np.arange(top + 1)
+    return np.concatenate([[0.5], powers * (1 - EPS), powers * (1 + EPS)])
+
+
+def counts(base, cap, values):
+    """The documented rule: base steps, doubled once for each power of 2 that ``values``
+    exceeds, at most ``cap`` times."""
+    return base * 2 ** np.clip(np.ceil(np.log2(np.maximum(values, 1.0))), 0, cap).astype(int)
+
+
+def record_step_groups(monkeypatch):
+    """The per-row step counts the burn hands to step_groups, call by call."""
+    seen, real = [], burn.step_groups
+
+    def spy(steps):
+        seen.append(np.array(steps))
+        return real(steps)
+
+    monkeypatch.setattr(burn, "step_groups", spy)
+    return seen
+
+
+def start_drag(law, P, omega):
+    """The drag at the burn's start (depth 0, so alpha does not enter) [N]."""
+    if law.spin == "none":
+        return P.F0 + P.B * P.V_opt ** 2
+    return model.spin_drag(P.V_opt, omega, 0.0, P.F0, P.B, P.a, P.b, P.Delta, 0.0,
+                           P.b1, P.omega1)
+
+
+# --------------------------------------------------------------------------
+# burn_rk: N_BURN steps, doubled for each power of 2 of alpha times the burn's length
+# --------------------------------------------------------------------------
+
+def burn_rows(spin):
+    """Rows at each boundary of burn_rk's count (alpha set from the wanted alpha L), in
+    soils and motors that differ (k_rot, I_sp, M_ch, M0), and one whose net force at the
+    start is 0.5 N (its length is 1/0.5 N, not 1/1 N)."""
+    want = np.append(targets(6), 3.0)            # 2^6 is past the cap of 32x
+    n = want.size
+    i = np.arange(n)
+    P = nominal_rows(n, k_rot=0.02 + 0.01 * (i % 4), I_sp=2400.0 + 50.0 * (i % 3),
+                     M0=400.0 + 20.0 * (i % 5))
+    M_ch = 5.0 + 2.0 * (i % 7)
+    law = Law(spin, True)
+    F = start_drag(law, P, 0.0)
+    P.M0[-1] = (F[-1] - 0.5) / P.gs[-1]        # the last row: F - M g s = 0.5 N
+    length = (1.0 - P.k_rot) * P.I_sp * P.V_opt * M_ch / (F - P.M0 * P.gs)
+    P["alpha"] = want / length
+    return law, P, M_ch, want
+
+
+@pytest.mark.parametrize("spin", ["none", "dynamic"])
+def test_burn_rk_doubles_its_steps_at_each_power_of_2_of_alpha_times_the_length(
+        spin, monkeypatch):
+    # length = (1 - k_rot) I_sp V_opt M_ch / (F - M g s) at the starting drag: the depth
+    # of the burn at that drag (burn_closed's C M_ch / net); dynamic spin at rest, which
+    # cannot restart (kappa < mu), so its drag is that of omega = 0
+    law, P, M_ch, want = burn_rows(spin)
+    n = want.size
+    seen = record_step_groups(monkeypatch)
+    out, ok = burn.burn_rk(law, P, rest(n), P.M0, P.M0 - M_ch)
+    np.testing.assert_array_equal(seen[0], counts(burn.N_BURN, 5, want))
+    assert ok.dtype == bool and ok.all()
+    # the counts are the ones used: each row is _burn_rk at its count
+    for k in np.unique(seen[0]):
+        rows = np.flatnonzero(seen[0] == k)
+        one, ok1, kinked = burn._burn_rk(law, P.take(rows), rest(n).take(rows),
+                                         P.M0[rows], P.M0[rows] - M_ch[rows], int(k))
+        np.testing.assert_array_equal(out.x[rows], one.x)
+        np.testing.assert_array_equal(out.t[rows], one.t)
+        assert not kinked.any()
+    np.testing.assert_array_equal(out.omega, 0.0)
+    np.testing.assert_array_equal(out.V, P.V_opt)
+
+
+def test_a_burn_whose_net_force_is_not_positive_is_flagged():
+    # F - M g s of 0.5 N, exactly 0 and -0.5 N at the start (M0 a power of 2, so that
+    # M0 (F / M0) is F): the thrust holding V_opt, (F - M g s)/(1 - k_rot), is positive
+    # only in the first; the others' numbers are replaced by the caller
+    P = nominal_rows(3, M0=4096.0)
+    F = model.poncelet_drag(P.V_opt, P.F0, P.B)
+    P["gs"] = (F - np.array([0.5, 0.0, -0.5])) / P.M0
+    assert P.M0[1] * P.gs[1] == F[1]
+    law = Law("none", True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, _, ok_closed = burn.burn_closed(law, P, np.zeros(3), P.M0, P.M0 - 1.0)
+        P["alpha"] = np.full(3, 0.01)
+        _, ok = burn.burn_rk(law, P, rest(3), P.M0, P.M0 - 1.0)
+    for got in (ok_closed, ok):
+        assert got.dtype == bool
+        np.testing.assert_array_equal(got, [True, False, False])
+
+
+# --------------------------------------------------------------------------
+# _burn_spin_steps: N_SPIN steps, doubled while alpha times the depth per step exceeds
+# BURN_SPIN_ALPHA_DX
+# --------------------------------------------------------------------------
+
+def spin_rows():
+    """Rows at each boundary of _burn_spin_steps' count, half where the spin-down's bound
+    V I omega / moment is the shorter, half where the burn's length is; one with a
+    braking moment of 0.5 N m and one with a net force of 0.5 N, each the shorter."""
+    want = targets(7)                        # 2^7 is past the cap of 64x
+    n = want.size + 2
+    i = np.arange(n)
+    P = nominal_rows(n, k_rot=0.02 + 0.01 * (i % 3), I_sp=2400.0 + 50.0 * (i % 3),
+                     M0=400.0 + 20.0 * (i % 5))
+    omega = 150.0 + 10.0 * (i % 4)
+    spin_short = i % 2 == 0
+    M_ch = np.where(spin_short, 300.0, 0.05)  # the burn's length long or short
+    # row n-2: k_rot so that the braking moment mu F - kappa (F - M g s) is 0.5 N m (and
+    # a slow spin, so that V I omega / moment stays the shorter)
+    omega[-2] = 2.0
+    F = start_drag(Law("dynamic", True), P, omega)
+    kappa = (P.mu[-2] * F[-2] - 0.5) / (F[-2] - P.M0[-2] * P.gs[-2])
+    P.k_rot[-2] = 2 * kappa / (P.D[-2] + 2 * kappa)
+    spin_short[-2], M_ch[-2] = True, 300.0
+    # row n-1: M0 so that F - M g s is 0.5 N
+    P.M0[-1] = (F[-1] - 0.5) / P.gs[-1]
+    spin_short[-1], M_ch[-1] = False, 1e-6
+    want = np.append(want, [3.0, 3.0])
+    return P, omega, M_ch, spin_short, want
+
+
+def test_burn_spin_steps_double_at_each_power_of_2_of_alpha_times_the_depth_per_step():
+    P, omega, M_ch, spin_short, want = spin_rows()
+    law = Law("dynamic", True)
+    F = start_drag(law, P, omega)
+    net = F - P.M0 * P.gs
+    kappa = P.k_rot * P.D / (2 * (1 - P.k_rot))
+    moment = P.mu * F - kappa * net          # Eqs. (2)-(4) with R = net / (1 - k_rot)
+    span = P.V_opt * P.a * P.mu * P.M0 * omega / moment
+    length = (1.0 - P.k_rot) * P.I_sp * P.V_opt * M_ch / net
+    assert np.all(moment > 0) and np.all(net > 0)
+    assert np.array_equal(span < length, spin_short)   # both bounds are exercised
+    np.testing.assert_allclose(moment[-2], 0.5, rtol=1e-6)
+    np.testing.assert_allclose(net[-1], 0.5, rtol=1e-6)
+    per_step = np.minimum(span, length) / (burn.N_SPIN * burn.BURN_SPIN_ALPHA_DX)
+    P["alpha"] = want / per_step
+    zero = np.zeros_like(omega)
+    steps = burn._burn_spin_steps(law, P, State(zero, zero, zero, omega), P.M0, P.M0 - M_ch)
+    np.testing.assert_array_equal(steps, counts(burn.N_SPIN, 6, want))
+
+
+# --------------------------------------------------------------------------
+# The matched burn's paths: closed form, RK4 in M, the spin-down first, the hold
+# --------------------------------------------------------------------------
+
+def soft_rows(n, **cols):
+    """Rows in soft soil (F0 = 5000 N, B = 2) burning 400 kg of 533: the net force
+    F - M g s grows 1.8-fold over the burn, so the RK4 pass of N_BURN steps is 5e-9 off
+    the closed form and a row sent down the wrong path shows at the stored 1e-12."""
+    return nominal_rows(n, F0=5000.0, B=2.0, **cols)
+
+
+def assert_path(got, want, other):
+    """``got`` is ``want`` (to the ulps of a regrouped block) and ``other``, the path not
+    taken, would have differed by over 1e-10 (relative)."""
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=0.0)
+    assert np.all(np.abs(other / want - 1.0) > 1e-10)
+
+
+@pytest.mark.parametrize("spin", ["none", "constant"])
+def test_matched_burn_with_a_fixed_spin_is_the_closed_form(spin):
+    # whatever the motor's arm (kappa above mu in rows 1 and 2: a dynamic spin would
+    # restart), alpha = 0 and a fixed spin make the drag constant
+    P = soft_rows(3, k_rot=[0.03, 0.3, 0.3])
+    law, M_ch = Law(spin, True), 400.0
+    omega = P.omega0 if spin == "constant" else np.zeros(3)
+    st = State(P.V_opt.copy(), np.zeros(3), np.zeros(3), omega.copy())
+    out, ok = burn.burn_matched(law, P, st, P.M0, P.M0 - M_ch)
+    L, T, _ = burn.burn_closed(law, P, omega, P.M0, P.M0 - M_ch)
+    rk, _ = burn.burn_rk(law, P, st, P.M0, P.M0 - M_ch)
+    assert_path(out.x, L, rk.x)
+    assert_path(out.t, T, rk.t)
+    np.testing.assert_array_equal(out.omega, omega)
+    assert ok.all()
+
+
+def test_matched_burn_with_routhian_spin_and_a_given_inertia_is_rk4():
+    # I given: Routh's omega = mu M V / I falls with M, so the drag is not constant
+    P = soft_rows(2)
+    P["I"] = np.full(2, 3.0)
+    law, st = Law("routh", True), rest(2)
+    out, _ = burn.burn_matched(law, P, st, P.M0, P.M0 - 400.0)
+    rk, _ = burn.burn_rk(law, P, st, P.M0, P.M0 - 400.0)
+    L, _, _ = burn.burn_closed(law, P, np.zeros(2), P.M0, P.M0 - 400.0)
+    assert_path(out.x, rk.x, L)
+
+
+def test_matched_burn_with_dynamic_spin_takes_each_rows_path():
+    # 0: at rest, cannot restart (kappa < mu): closed form at omega = 0;
+    # 1, 4: spinning (0.5 and 100 rad/s), cannot restart: RK4 in omega to the stop, then
+    #       the closed form from there; 2, 3: kappa > mu, spin 0.5 and 0: RK4 in M
+    P = soft_rows(5, k_rot=[0.03, 0.03, 0.3, 0.3, 0.03])
+    omega = np.array([0.0, 0.5, 0.5, 0.0, 100.0])
+    zero = np.zeros(5)
+    st = State(P.V_opt.copy(), zero, zero.copy(), omega)
+    law, M_stop = Law("dynamic", True), P.M0 - 400.0
+    np.testing.assert_array_equal(burn.spin_cannot_rise_in_burn(P), [1, 1, 0, 0, 1])
+    out, ok = burn.burn_matched(law, P, st, P.M0, M_stop)
+    assert ok.all()
+    rk, _ = burn.burn_rk(law, P, st, P.M0, M_stop)
+    L, T, _ = burn.burn_closed(law, P, zero, P.M0, M_stop)
+    assert_path(out.x[[0]], L[[0]], rk.x[[0]])
+    assert_path(out.x[[2, 3]], rk.x[[2, 3]], L[[2, 3]])
+    np.testing.assert_array_equal(out.omega[[2, 3]], rk.omega[[2, 3]])
+    assert np.all(rk.omega[[2, 3]] > 0)
+    down = np.array([1, 4])
+    s1, M1 = burn._burn_spin_down(law, P.take(down), st.take(down), P.M0[down], M_stop[down])
+    assert np.all(M1 > M_stop[down])              # the spin stops before burn-out
+    L1, T1, _ = burn.burn_closed(law, P.take(down), zero[down], M1, M_stop[down])
+    assert_path(out.x[down], s1.x + L1, rk.x[down])
+    np.testing.assert_allclose(out.t[down], s1.t + T1, rtol=1e-14)
+    np.testing.assert_array_equal(out.omega[[0, 1, 4]], 0.0)
+
+
+def hold_rows():
+    """The nominal SPART at the start of a matched burn with dynamic spin: (a) at rest,
+    braked (kappa < mu); (b) at 100 rad/s, braked: stops about a quarter into the burn;
+    (c) at rest, k_rot so that the spin's acceleration is 0.5 rad/s^2 at the start (the
+    net moment grows as the mass falls: it spins up); (d) at 0.5 rad/s, braked: stops
+    within the first step."""
+    P = nominal_rows(4)
+    F = start_drag(Law("dynamic", True), P, 0.0)
+    net = F - P.M0 * P.gs
+    I = P.a * P.mu * P.M0
+    c = 2.0 * (P.mu[2] * F[2] + 0.5 * I[2]) / (net[2] * P.D[2])   # k_rot / (1 - k_rot)
+    P.k_rot[2] = c / (1.0 + c)
+    zero = np.zeros(4)
+    return P, State(P.V_opt.copy(), zero, zero.copy(), np.array([0.0, 100.0, 0.0, 0.5]))
+
+
+def test_rk4_pass_of_a_matched_burn_holds_a_stopped_spin_and_flags_the_kink():
+    P, st = hold_rows()
+    law = Law("dynamic", True)
+    F = start_drag(law, P, st.omega)
+    acc = model.spin_acceleration(P.a * P.mu * P.M0, F, (F - P.M0 * P.gs) / (1 - P.k_rot),
+                                  P.mu, P.k_rot, P.D)
+    np.testing.assert_allclose(acc[2], 0.5, rtol=1e-9)
+    assert acc[0] < 0 and acc[1] < 0 and acc[3] < 0
+    M_stop = P.M0 - P.M_ch
+    out, ok, kinked = burn._burn_rk(law, P, st, P.M0, M_stop, burn.N_BURN)
+    # (a) held throughout: no kink, the spin 0, the depth that of the closed form
+    # (RK4's error here is 2e-13); (b), (d) held after their stop: a kink; (c) never held
+    np.testing.assert_array_equal(kinked, [False, True, False, True])
+    np.testing.assert_array_equal(out.omega[[0, 1, 3]], 0.0)
+    assert out.omega[2] > 1.0
+    L, T, _ = burn.burn_closed(law, P.take([0]), np.zeros(1), P.M0[:1], M_stop[:1])
+    np.testing.assert_allclose(out.x[:1], L, rtol=1e-11)
+    np.testing.assert_allclose(out.t[:1], T, rtol=1e-11)
+    assert ok.all()
+    # burn_rk redoes the kinked rows (b), (d) alone, their stop an end point; (a), (c) stay
+    whole, _ = burn.burn_rk(law, P, st, P.M0, M_stop)
+    redo, done = burn._burn_switching(law, P.take([1, 3]), st.take([1, 3]), P.M0[[1, 3]],
+                                      M_stop[[1, 3]], np.full(2, burn.N_BURN))
+    assert done.all()
+    for f in ("t", "x", "omega"):
+        got, first = getattr(whole, f), getattr(out, f)
+        np.testing.assert_array_equal(got[[0, 2]], first[[0, 2]])
+        np.testing.assert_array_equal(got[[1, 3]], getattr(redo, f))
+    np.testing.assert_array_equal(whole.omega[[1, 3]], 0.0)
+    assert abs(whole.x[1] / out.x[1] - 1.0) > 1e-12   # the redo moved it
