@@ -67,7 +67,8 @@ TARGETS = {
                      "spart_uq/probability/given_data.py"],
                     ["tests/test_calibration.py", "tests/test_calibration_check.py",
                      "tests/test_calibration_speed.py", "tests/test_calibration_study.py",
-                     "tests/test_calibration_pins.py", "-k", CALIBRATION_SLOW]),
+                     "tests/test_calibration_pins.py", "tests/test_calibration_pins2.py",
+                     "-k", CALIBRATION_SLOW]),
     # one core: the runner tests that start worker pools or subprocesses are left out
     # (tests/test_store_pins.py covers in-process what they reach of store.py)
     "store": (["spart_uq/runner/store.py"],
@@ -100,7 +101,8 @@ def mutmut_section(modules, tests):
     lst = lambda xs: "[" + ", ".join(f'"{x}"' for x in xs) + "]"  # noqa: E731
     return (f'\n[tool.mutmut]\nsource_paths = ["spart_uq"]\nonly_mutate = {lst(modules)}\n'
             f'also_copy = ["docs", "studies", "benchmarks"]\n'
-            f'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", "-q"]\n'
+            f'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", "-q", '
+            f'"-p", "benchmarks._mutmut_tqdm"]\n'
             f"pytest_add_cli_args_test_selection = {lst(tests)}\n")
 
 
