@@ -329,3 +329,114 @@ def test_a_resumed_chain_reads_its_log_probabilities_and_calls_nothing_twice(tmp
     np.testing.assert_array_equal(resumed.log_prob, whole.log_prob)
     np.testing.assert_array_equal(resumed.accepted, whole.accepted)
     np.testing.assert_array_equal(whole.log_prob, lp(whole.positions.reshape(-1, 2)).reshape(14, 8))
+
+
+# --- mcmc.py: the start ----------------------------------------------------------------------
+
+#: -log p = z A z / 2: a Hessian with one eigenvalue below 1 (capped) and one above
+A = np.array([[4.0, 1.0], [1.0, 0.5]])
+
+
+def quadratic(x):
+    x = np.atleast_2d(x)
+    return -0.5 * np.einsum("ij,jk,ik->i", x, A, x)
+
+
+def test_laplace_cov_is_the_inverse_hessian_each_direction_capped_at_1():
+    import warnings
+
+    from spart_uq.probability import mcmc
+    lam, V = np.linalg.eigh(A)
+    assert lam[0] < 1 < lam[1]
+    z = np.array([0.3, -0.2])
+    shifted = lambda x: quadratic(np.atleast_2d(x) - z)       # noqa: E731
+    np.testing.assert_allclose(mcmc._laplace_cov(shifted, lambda t: t, z, 2),
+                               (V / np.maximum(lam, 1.0)) @ V.T, rtol=1e-7, atol=1e-9)
+    # in units of a spread: x = 2 + 3 z, so the Hessian in z is 9 A
+    lam9, V9 = np.linalg.eigh(9 * A)
+    np.testing.assert_allclose(mcmc._laplace_cov(lambda x: quadratic(x - 2.0),
+                                                 lambda t: 2.0 + 3.0 * t, np.zeros(2), 2),
+                               (V9 / np.maximum(lam9, 1.0)) @ V9.T, rtol=1e-7, atol=1e-9)
+
+    def walled(x):        # a wall between 1 and 2 steps above z_0 = 0: only the 2-step second
+        # difference in z_0 leaves it, so the first row and column are the prior spread
+        x = np.atleast_2d(x)
+        return np.where(x[:, 0] > 1.5e-3, -np.inf, -0.5 * (4.0 * x[:, 0] ** 2 + 4.0 * x[:, 1] ** 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cov = mcmc._laplace_cov(walled, lambda t: t, np.zeros(2), 2)
+    np.testing.assert_allclose(cov, [[1.0, 0.0], [0.0, 0.25]], rtol=1e-7, atol=1e-12)
+
+
+def test_draw_ball_is_its_definition_and_shrinks_for_the_walkers_outside():
+    from spart_uq.probability import mcmc
+    z, cov = np.array([0.5, -0.25]), np.array([[0.5, 0.1], [0.1, 0.2]])
+    x_of = lambda t: 1.0 + 2.0 * t          # noqa: E731
+    inside = lambda x: np.where(np.atleast_2d(x)[:, 0] < 2.5, 0.0, -np.inf)   # noqa: E731
+    got = mcmc._draw_ball(inside, x_of, z, cov, 6, np.random.default_rng(4))
+    rng, L = np.random.default_rng(4), np.linalg.cholesky(cov + 1e-12 * np.eye(2))
+    want, todo, shrink = np.empty((6, 2)), np.arange(6), 1.0
+    rounds = 0
+    while todo.size:
+        pts = x_of(z + shrink * rng.standard_normal((todo.size, 2)) @ L.T)
+        ok = pts[:, 0] < 2.5
+        want[todo[ok]] = pts[ok]
+        todo, shrink, rounds = todo[~ok], shrink * 0.7, rounds + 1
+    assert rounds > 1                        # some walkers were redrawn, in a smaller ball
+    np.testing.assert_array_equal(got, want)
+
+
+def test_draw_ball_gives_up_after_50_rounds():
+    from spart_uq.probability import mcmc
+    calls = []
+
+    def nowhere(x):
+        calls.append(len(x))
+        return np.full(len(x), -np.inf)
+    with pytest.raises(ValueError) as e:
+        mcmc._draw_ball(nowhere, lambda t: t, np.zeros(2), np.eye(2), 3, np.random.default_rng(0))
+    assert str(e.value) == ("inputs: cannot place the walkers around the posterior mode inside "
+                            "the priors' supports")
+    assert calls == [3] * 50
+
+
+class Shifted:
+    """log N(x; mu, diag(0.25, 4)), -inf where |x_0| > 5 (a uniform prior's support)."""
+
+    def __init__(self, mu):
+        self.mu, self.sizes = np.asarray(mu), []
+
+    def __call__(self, x):
+        x = np.atleast_2d(x)
+        self.sizes.append(len(x))
+        out = -0.5 * (((x - self.mu) / [0.5, 2.0]) ** 2).sum(axis=1)
+        return np.where(np.abs(x[:, 0]) <= 5.0, out, -np.inf)
+
+
+START_PRIORS = (md("a", {"dist": "uniform", "low": -5.0, "high": 5.0}),
+                md("b", {"dist": "normal", "mean": 0.0, "sd": 4.0}))
+
+
+@pytest.mark.parametrize("mu, walkers, candidates, first", [
+    ((1.0, -0.5), 8, None, 2048), ((1.0, -0.5), 40, None, 2560), ((7.0, -0.5), 8, 300, 300)])
+def test_start_walkers_polish_the_best_draw_to_the_mode_or_a_bound(monkeypatch, mu, walkers,
+                                                                 candidates, first):
+    from spart_uq.probability import mcmc
+    seen, laplace = {}, mcmc._laplace_cov
+
+    def spy(logpost, x_of, z, d):
+        seen.update(z=z, x=x_of(z), center=x_of(np.zeros(d)), scale=x_of(np.ones(d)) - x_of(0))
+        return laplace(logpost, x_of, z, d)
+    monkeypatch.setattr(mcmc, "_laplace_cov", spy)
+    lp = Shifted(mu)
+    w = mcmc.start_walkers(lp, START_PRIORS, walkers, seed=3, candidates=candidates)
+    assert w.shape == (walkers, 2) and np.isfinite(lp(w)).all()
+    assert lp.sizes[0] == first                        # the prior draws, in one call
+    ppf = [p.ppf([0.5, 0.8413, 0.1587]) for p in START_PRIORS]
+    np.testing.assert_allclose(seen["center"], [q[0] for q in ppf], atol=1e-15)
+    np.testing.assert_allclose(seen["scale"], [(q[1] - q[2]) / 2 for q in ppf], rtol=1e-14)
+    if mu[0] < 5:
+        np.testing.assert_allclose(seen["x"], mu, atol=1e-5)
+    else:      # the mode is outside the support: L-BFGS-B stops 2 h inside its bound
+        assert seen["z"][0] == pytest.approx(5.0 / seen["scale"][0] - 2e-4, rel=1e-12)
+        np.testing.assert_allclose(seen["x"][1], mu[1], atol=1e-5)
