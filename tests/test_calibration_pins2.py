@@ -107,7 +107,7 @@ def test_make_problem_builds_every_field():
     ln = md("s", {"dist": "lognormal", "mu": 0.0, "sigma": 0.5})      # support from 0: allowed
     pri = {"sigma_T_ps": uniform(0.0, 1.0), "B": uniform(8.0, 14.0), "sigma_L_tot": ln,
            "F0": PRI["F0"], "nu": uniform(0.5, 0.6)}
-    obs = {"L_tot": [50, 60, np.nan], "T_ps": [np.nan, 0.5, 0.6], "V_opt": [1.0, 2.0, 3.0]}
+    obs = {"L_tot": [50, 60, np.nan], "T_ps": [np.nan, 0.5, 0.6], "V_opt": [1, 2, 3]}
     tests = {"M0": [300, 450, 500], "M_ch": [0, 0, 10]}
     # a sigma where its output is not observed is not read: NaN or 0 are taken as 1
     sigma = {"L_tot": "sigma_L_tot", "V_opt": [0.5, 0.25, 2.0], "T_ps": None}
@@ -440,3 +440,64 @@ def test_start_walkers_polish_the_best_draw_to_the_mode_or_a_bound(monkeypatch, 
     else:      # the mode is outside the support: L-BFGS-B stops 2 h inside its bound
         assert seen["z"][0] == pytest.approx(5.0 / seen["scale"][0] - 2e-4, rel=1e-12)
         np.testing.assert_allclose(seen["x"][1], mu[1], atol=1e-5)
+
+
+def test_log_likelihood_is_minus_inf_only_for_the_rows_with_a_bad_observed_cell():
+    # two outputs; the second test's L_tot is not observed, so its cells are never read
+    problem = cal.make_problem(PRI, TESTS, {"L_tot": [50.0, np.nan], "T_ps": [1.0, 2.0]},
+                               {"L_tot": 2.0, "T_ps": [0.5, 0.25]})
+    theta = np.zeros((6, 1))
+    L = np.array([[51.0, np.nan], [51.0, 7.0], [np.inf, 7.0], [51.0, 7.0], [51.0, 7.0],
+                  [np.nan, 7.0]])
+    T = np.array([[1.5, 2.5], [1.5, 2.5], [1.5, 2.5], [1.5, np.nan], [1.5, 2.5], [1.5, 2.5]])
+    ok = np.array([[True, True], [True, False], [True, True], [True, True], [False, True],
+                   [True, True]])
+    got = cal.log_likelihood(problem, theta, {"L_tot": L, "T_ps": T, "ok": ok})
+    # row 0: NaN where L_tot is unobserved; row 1: not ok where only T_ps is observed
+    # (bad); row 2: L_tot infinite; row 3: T_ps not finite (only the last output bad);
+    # row 4: not ok in the first test; row 5: L_tot NaN where observed (only the first bad)
+    c = -0.5 * np.log(2 * np.pi)
+    want0 = (c - 0.125 - np.log(2.0)) + (c - 0.5 - np.log(0.5)) + (c - 2.0 - np.log(0.25))
+    np.testing.assert_allclose(got[0], want0, rtol=1e-14)
+    np.testing.assert_array_equal(got[1:], [-np.inf] * 5)
+
+
+@pytest.mark.parametrize("nu", [5.0, 2.5, 1.0])
+def test_student_t_density_of_any_nu(nu):
+    # nu = 3 (the other tests) hides a changed gamma term: Gamma(2) = Gamma(1)
+    problem = cal.make_problem(PRI, TESTS, OBS, {"L_tot": 1.0}, likelihood="student_t", nu=nu)
+    r = np.array([-3.0, 0.0, 0.5, 40.0])
+    np.testing.assert_allclose(cal._log_density(r, problem), stats.t(nu).logpdf(r), rtol=1e-13)
+
+
+def test_predict_passes_the_model_s_options_and_takes_spin_gain_only_for_g(monkeypatch):
+    from spart_uq import simulate
+    from spart_uq.probability.gain import spin_gain
+    opts = {"spin": "none", "v_opt": "numeric", "gravity": False}
+    p = cal.make_problem(PRI, TESTS, OBS, {"L_tot": 1.0}, model_options=opts,
+                         gain={"twin_drag": "poncelet"})
+    theta = np.array([[26000.0], [30000.0]])
+    want = [simulate({**TESTS, "F0": f}, **opts)["L_tot"].to_numpy() for f in theta[:, 0]]
+    assert not np.allclose(want, [simulate({**TESTS, "F0": f})["L_tot"].to_numpy()
+                                  for f in theta[:, 0]], rtol=1e-3)
+    with monkeypatch.context() as m:       # gain given, but G not observed: simulate alone
+        m.setattr(cal, "spin_gain", lambda *a, **k: 1 / 0)
+        np.testing.assert_allclose(cal.predict(p, theta)["L_tot"], want, rtol=1e-12)
+    g = spin_gain({**TESTS, "F0": 26000.0}, twin_drag="poncelet", **opts)
+    assert not np.allclose(g["G"], spin_gain({**TESTS, "F0": 26000.0})["G"], rtol=1e-3)
+    pg = cal.make_problem(PRI, TESTS, {"G": [1.0, 1.1]}, {"G": 0.1}, model_options=opts,
+                          gain={"twin_drag": "poncelet"})
+    np.testing.assert_allclose(cal.predict(pg, theta[:1])["G"][0], g["G"], rtol=1e-12)
+
+
+def test_failed_model_runs_are_counted_over_calls(monkeypatch):
+    def fake(problem, theta):       # the model run of a row with F0 > 30000 fails
+        bad = theta[:, [0]] > 30000.0
+        return {"L_tot": np.broadcast_to(theta[:, [0]] * 0 + 50.0, (len(theta), 2)),
+                "ok": np.broadcast_to(~bad, (len(theta), 2))}
+    monkeypatch.setattr(cal, "predict", fake)
+    lp = cal.LogPosterior(cal.make_problem(PRI, TESTS, OBS, {"L_tot": 1.0}))
+    lp(np.array([[25000.0], [31000.0], [35000.0]]))        # one failed, one outside
+    lp(np.array([[32000.0], [33000.0]]))                   # two failed
+    assert lp.counts() == {"walker evaluations": 5, "outside the prior or a range": 1,
+                           "failed model runs (status not ok)": 3, "model runs": 8}
