@@ -10,10 +10,11 @@ sets the count, by a relative 1e-7 or more either way, moves a count), and at th
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from spart_uq import model
-from spart_uq.numerics import burn
+from spart_uq import model, simulate
+from spart_uq.numerics import burn, mission
 from spart_uq.numerics.rows import Law, Rows, State
 
 #: how far either side of a boundary the rows sit (relative); far above rounding
@@ -303,3 +304,96 @@ def test_rk4_pass_of_a_matched_burn_holds_a_stopped_spin_and_flags_the_kink():
         np.testing.assert_array_equal(got[[1, 3]], getattr(redo, f))
     np.testing.assert_array_equal(whole.omega[[1, 3]], 0.0)
     assert abs(whole.x[1] / out.x[1] - 1.0) > 1e-12   # the redo moved it
+
+
+# --------------------------------------------------------------------------
+# coast_steps: N_COAST steps, doubled for each power of 3 of alpha L / COAST_ALPHA_L
+# --------------------------------------------------------------------------
+
+def test_coast_steps_double_at_each_power_of_3_of_alpha_times_poncelets_depth():
+    from spart_uq.numerics import coast
+    want = np.concatenate([[0.5], 3.0 ** np.arange(6) * (1 - EPS),
+                           3.0 ** np.arange(6) * (1 + EPS)])      # 3^5 is past the cap
+    n = want.size
+    i = np.arange(n)
+    P = nominal_rows(n, B=5.0 + 5.0 * (i % 3), M0=300.0 + 40.0 * (i % 4))
+    # every fifth row: F0 below M g s, so F0' is |F0 - M g s| (a coast that the soil
+    # does not stop; its steps are counted all the same)
+    P.F0[i % 5 == 1] = 0.5 * P.M0[i % 5 == 1] * P.gs[i % 5 == 1]
+    V_hi, v_lo = 100.0 + 30.0 * (i % 6), np.where(i % 2 == 0, 0.0, 20.0)
+    F0p = np.abs(P.F0 - P.M0 * P.gs)
+    L = P.M0 / (2 * P.B) * np.log((F0p + P.B * V_hi ** 2) / (F0p + P.B * v_lo ** 2))
+    P["alpha"] = want * coast.COAST_ALPHA_L / L
+    steps = coast.coast_steps(P, P.M0, V_hi, v_lo)
+    doublings = np.clip(np.ceil(np.log(np.maximum(want, 1.0)) / np.log(3.0)), 0, 4)
+    np.testing.assert_array_equal(steps, coast.N_COAST * 2 ** doublings.astype(int))
+    assert steps.dtype.kind == "i"
+
+
+# --------------------------------------------------------------------------
+# mission.py: each row its own mission; the closed-form block's flags and paths
+# --------------------------------------------------------------------------
+
+#: one block of rows down every path of the mission: closed form; alpha > 0 (two rows);
+#: entry below V_opt, climbing to it at R = 80 kN; entry below V_opt never reached (R
+#: cannot beat the drag there, or the propellant is spent first: three rows, so that a
+#: wrong broadcast between the two kinds is not overwritten); no propellant; half a
+#: kilogram; a spin outlasting the coast to V_opt (dynamic: tier -1); slower and no spin
+#: at entry; a soil that holds the burnt-out mass but not the entry mass (NO_STOP)
+MIXED = [dict(), dict(alpha=0.003), dict(alpha=0.01), dict(V_ent=40.0, R=8e4),
+         dict(V_ent=30.0), dict(V_ent=30.0, M_ch=0.05),
+         dict(V_ent=20.0, M_ch=0.05), dict(M_ch=0.0), dict(M_ch=0.5),
+         dict(V_ent=50.0, omega0=300.0), dict(omega0=30.0), dict(omega0=0.0),
+         dict(F0=5150.0)]
+
+
+@pytest.mark.parametrize("engine", ["matched", "constant_thrust"])
+@pytest.mark.parametrize("spin", ["none", "constant", "routh", "dynamic"])
+def test_each_row_of_a_mixed_block_is_its_own_mission(spin, engine):
+    # every result is a function of its row alone (rows.py): a block of rows down
+    # different paths gives each row the numbers it gets alone, bit for bit
+    df = pd.DataFrame([{**model.NOMINAL, **r} for r in MIXED])
+    whole = simulate(df, spin=spin, engine=engine)
+    for i in range(len(df)):
+        alone = simulate(df.iloc[[i]], spin=spin, engine=engine)
+        for k in whole.columns:
+            np.testing.assert_array_equal(whole[k].to_numpy()[i], alone[k].to_numpy()[0],
+                                          err_msg=f"row {i}, {k}")
+    want = ["ok"] * (len(MIXED) - 1) + [mission.NO_STOP]
+    assert list(whole.status.astype(str)) == want
+
+
+def test_closed_missions_burn_any_propellant_and_flag_the_entry_masss_coast():
+    # rows: M_ch = 0.5 kg, 0 and the nominal 18 kg; F0 between (M0 - M_ch) g s and
+    # M0 g s: the soil stops the burnt-out mass, not the entry mass (L_in)
+    P = nominal_rows(4, M_ch=[0.5, 0.0, 18.0, 18.0], F0=[27514.68] * 3 + [5150.0])
+    P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
+    law = Law("none", True)
+    out = mission.solve(law, "matched", P)
+    assert out["status"].dtype == np.int8
+    np.testing.assert_array_equal(out["status"], [0, 0, 0, mission.STATUS.index(mission.NO_STOP)])
+    L, T, _ = burn.burn_closed(law, P, np.zeros(4), P.M0, P.M0 - P.M_ch)
+    np.testing.assert_allclose(out["L_ps"][[0, 2]], L[[0, 2]], rtol=1e-15)
+    np.testing.assert_allclose(out["T_ps"][[0, 2]], T[[0, 2]], rtol=1e-15)
+    assert out["L_ps"][1] == 0.0 and out["T_ps"][1] == 0.0 and out["L_ps"][0] > 0.0
+    assert np.isnan(out["L_tot"][3])
+
+
+def test_a_spin_outlasting_the_coast_to_v_opt_takes_the_general_solver():
+    # dynamic spin, alpha = 0, entry 0.01 m/s above V_opt: the spin-down (about 1 ms from
+    # 0.5 rad/s) outlasts the coast to V_opt, so the spin is still turning at ignition
+    from spart_uq.numerics.kernels import spin_down_at_entry
+    law = Law("dynamic", True)
+    P = nominal_rows(2, omega0=[0.5, 0.0])
+    P["V_opt"] = mission.v_opt_numeric(law, P)
+    P["V_ent"] = P.V_opt + 0.01
+    tier, _, _ = spin_down_at_entry(P)
+    assert tier[0] == -1
+    for i in range(2):
+        Q = P.take([i])
+        out, general = mission.solve(law, "matched", Q), mission._solve_general(law, "matched", Q)
+        for k in mission.OUTPUTS:
+            np.testing.assert_allclose(out[k], general[k], rtol=1e-15, err_msg=k)
+        if i == 0:    # the closed form from the entry, as if the spin had stopped there
+            closed = mission._closed_from_rest_of_spin(law, "matched", Q, Q.V_ent, np.zeros(1))
+            assert abs(closed["L_tot"][0] / out["L_tot"][0] - 1.0) > 1e-12
