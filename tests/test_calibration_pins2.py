@@ -501,3 +501,47 @@ def test_failed_model_runs_are_counted_over_calls(monkeypatch):
     lp(np.array([[32000.0], [33000.0]]))                   # two failed
     assert lp.counts() == {"walker evaluations": 5, "outside the prior or a range": 1,
                            "failed model runs (status not ok)": 3, "model runs": 8}
+
+
+class Walled:
+    """log N(x; mu, diag(0.25, 4)) inside uniform(-4, 6) for x_0, and x_0 <= wall."""
+
+    def __init__(self, mu, wall=np.inf):
+        self.mu, self.wall = np.asarray(mu), wall
+
+    def __call__(self, x):
+        x = np.atleast_2d(x)
+        out = -0.5 * (((x - self.mu) / [0.5, 2.0]) ** 2).sum(axis=1)
+        inside = (x[:, 0] >= -4.0) & (x[:, 0] <= 6.0) & (x[:, 0] <= self.wall)
+        return np.where(inside, out, -np.inf)
+
+
+#: priors centred at 1 (not 0: a centre added rather than taken away shows), spreads 3.413, 4
+OFF_CENTRE = (md("a", {"dist": "uniform", "low": -4.0, "high": 6.0}),
+              md("b", {"dist": "normal", "mean": 1.0, "sd": 4.0}))
+
+
+@pytest.mark.parametrize("mu, wall, z_map", [
+    ((1.5, -0.5), np.inf, [0.14649868, -0.37506935]),       # inside: the mode
+    ((8.0, -0.5), np.inf, [1.4647868151, -0.37506877]),     # past the upper bound: 2 h inside
+    ((-6.0, 2.0), np.inf, [-1.4647868151, 0.25004713]),     # past the lower bound
+    # a wall inside the support (failed model runs past x_0 = 3): the polish stops at it,
+    # its steps past the wall given 1e300 and a zero gradient there (pinned, where it stops)
+    ((4.0, -0.5), 3.0, [0.58399876, -0.25641272]),
+    # a mode just past a wall: the polish comes within h of it, where the centre is finite
+    # and a difference step is not (that gradient entry taken as 0)
+    ((2.6, -0.5), 2.4, [0.41018951, -0.37506935]),
+])
+def test_start_walkers_polish_off_centre_priors_to_pinned_points(monkeypatch, mu, wall, z_map):
+    from spart_uq.probability import mcmc
+    seen, laplace = {}, mcmc._laplace_cov
+
+    def spy(logpost, x_of, z, d):
+        seen["z"] = z
+        return laplace(logpost, x_of, z, d)
+    monkeypatch.setattr(mcmc, "_laplace_cov", spy)
+    w = mcmc.start_walkers(Walled(mu, wall), OFF_CENTRE, 8, seed=3)
+    assert np.isfinite(Walled(mu, wall)(w)).all()
+    np.testing.assert_allclose(seen["z"], z_map, rtol=1e-7)
+    if wall < 6:
+        assert wall - 0.01 < 1.0 + 3.413 * seen["z"][0] <= wall
