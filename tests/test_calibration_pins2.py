@@ -418,7 +418,8 @@ START_PRIORS = (md("a", {"dist": "uniform", "low": -5.0, "high": 5.0}),
 
 
 @pytest.mark.parametrize("mu, walkers, candidates, first", [
-    ((1.0, -0.5), 8, None, 2048), ((1.0, -0.5), 40, None, 2560), ((7.0, -0.5), 8, 300, 300)])
+    ((1.0, -0.5), 8, None, [2048]), ((1.0, -0.5), 40, None, [2560]),
+    ((1.0, -0.5), 80, None, [4096, 1024]), ((7.0, -0.5), 8, 300, [300])])
 def test_start_walkers_polish_the_best_draw_to_the_mode_or_a_bound(monkeypatch, mu, walkers,
                                                                  candidates, first):
     from spart_uq.probability import mcmc
@@ -431,7 +432,7 @@ def test_start_walkers_polish_the_best_draw_to_the_mode_or_a_bound(monkeypatch, 
     lp = Shifted(mu)
     w = mcmc.start_walkers(lp, START_PRIORS, walkers, seed=3, candidates=candidates)
     assert w.shape == (walkers, 2) and np.isfinite(lp(w)).all()
-    assert lp.sizes[0] == first                        # the prior draws, in one call
+    assert lp.sizes[:len(first)] == first        # the prior draws, in blocks of 4096 rows
     ppf = [p.ppf([0.5, 0.8413, 0.1587]) for p in START_PRIORS]
     np.testing.assert_allclose(seen["center"], [q[0] for q in ppf], atol=1e-15)
     np.testing.assert_allclose(seen["scale"], [(q[1] - q[2]) / 2 for q in ppf], rtol=1e-14)
@@ -545,3 +546,28 @@ def test_start_walkers_polish_off_centre_priors_to_pinned_points(monkeypatch, mu
     np.testing.assert_allclose(seen["z"], z_map, rtol=1e-7)
     if wall < 6:
         assert wall - 0.01 < 1.0 + 3.413 * seen["z"][0] <= wall
+
+
+@pytest.mark.slow      # 200 L-BFGS-B iterations: about 2.5 s here
+def test_start_walkers_polish_stops_after_200_iterations(monkeypatch):
+    import scipy.optimize
+
+    from spart_uq.probability import mcmc
+    # an ill-conditioned Gaussian in 10 dimensions (condition number 1e6): L-BFGS-B would
+    # take more than 200 iterations
+    d = 10
+    Q, _ = np.linalg.qr(np.random.default_rng(0).standard_normal((d, d)))
+    A = (Q * np.logspace(0, 6, d)) @ Q.T
+
+    def logpost(x):
+        x = np.atleast_2d(x) - 0.3
+        return -0.5 * np.einsum("ij,jk,ik->i", x, A, x)
+    runs, minimize = [], scipy.optimize.minimize
+
+    def spy(*a, **k):
+        runs.append(minimize(*a, **k))
+        return runs[-1]
+    monkeypatch.setattr(scipy.optimize, "minimize", spy)
+    pri = tuple(md("x", {"dist": "normal", "mean": 0.0, "sd": 1.0}) for _ in range(d))
+    mcmc.start_walkers(logpost, pri, 8, seed=1, candidates=64)
+    assert runs[0].nit == 200 and "ITERATIONS REACHED LIMIT" in runs[0].message
