@@ -367,22 +367,30 @@ def test_laplace_cov_is_the_inverse_hessian_each_direction_capped_at_1():
         cov = mcmc._laplace_cov(walled, lambda t: t, np.zeros(2), 2)
     np.testing.assert_allclose(cov, [[1.0, 0.0], [0.0, 0.25]], rtol=1e-7, atol=1e-12)
 
+    def shelf(x):         # a wall one step above z_1 = 0: a cross difference is inf - inf
+        x = np.atleast_2d(x)
+        return np.where(x[:, 1] > 5e-4, -np.inf, -0.5 * (4.0 * x[:, 0] ** 2 + 4.0 * x[:, 1] ** 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cov = mcmc._laplace_cov(shelf, lambda t: t, np.zeros(2), 2)
+    np.testing.assert_array_equal(cov, np.eye(2))
+
 
 def test_draw_ball_is_its_definition_and_shrinks_for_the_walkers_outside():
     from spart_uq.probability import mcmc
     z, cov = np.array([0.5, -0.25]), np.array([[0.5, 0.1], [0.1, 0.2]])
     x_of = lambda t: 1.0 + 2.0 * t          # noqa: E731
-    inside = lambda x: np.where(np.atleast_2d(x)[:, 0] < 2.5, 0.0, -np.inf)   # noqa: E731
+    inside = lambda x: np.where(np.atleast_2d(x)[:, 0] < 2.1, 0.0, -np.inf)   # noqa: E731
     got = mcmc._draw_ball(inside, x_of, z, cov, 6, np.random.default_rng(4))
     rng, L = np.random.default_rng(4), np.linalg.cholesky(cov + 1e-12 * np.eye(2))
     want, todo, shrink = np.empty((6, 2)), np.arange(6), 1.0
     rounds = 0
     while todo.size:
         pts = x_of(z + shrink * rng.standard_normal((todo.size, 2)) @ L.T)
-        ok = pts[:, 0] < 2.5
+        ok = pts[:, 0] < 2.1
         want[todo[ok]] = pts[ok]
         todo, shrink, rounds = todo[~ok], shrink * 0.7, rounds + 1
-    assert rounds > 1                        # some walkers were redrawn, in a smaller ball
+    assert rounds >= 3          # walkers redrawn in a ball shrunk twice over (0.7, then 0.49)
     np.testing.assert_array_equal(got, want)
 
 
