@@ -579,3 +579,29 @@ def test_start_walkers_polish_stops_after_200_iterations(monkeypatch):
     pri = tuple(md("x", {"dist": "normal", "mean": 0.0, "sd": 1.0}) for _ in range(d))
     mcmc.start_walkers(logpost, pri, 8, seed=1, candidates=64)
     assert runs[0].nit == 200 and "ITERATIONS REACHED LIMIT" in runs[0].message
+
+
+def exact_move():
+    """Independent draws from the target of Counted, always accepted: a chain of iid rows."""
+    import emcee
+    mu, sd = np.array([1.0, -0.5]), np.array([0.5, 2.0])
+    logp = lambda x: -0.5 * (((x - mu) / sd) ** 2).sum(axis=1)     # noqa: E731
+
+    def propose(x0, random):
+        q = mu + sd * random.randn(*x0.shape)
+        return q, logp(x0) - logp(q)
+    return emcee.moves.MHMove(propose)
+
+
+def test_a_chain_converged_when_stopped_resumes_to_no_new_steps(tmp_path):
+    from spart_uq.probability import mcmc
+    lp = Counted()
+    kw = dict(seed=5, progress=False, folder=tmp_path, moves=exact_move())
+    first = mcmc.run_chain(lp, ("a", "b"), INIT, max_steps=250, target_ess=10**6, **kw)
+    assert first.steps == 250 and not first.converged
+    calls = lp.calls
+    again = mcmc.run_chain(lp, ("a", "b"), None, max_steps=500, target_ess=100, **kw)
+    assert again.converged and again.steps == 250 and lp.calls == calls   # checked as read
+    np.testing.assert_array_equal(again.positions, first.positions)
+    assert again.burn == mcmc.burn_in(first.positions)
+    assert (again.diagnostics["ess_bulk"] >= 100).all()
