@@ -13,11 +13,20 @@ and on any number of workers.
 """
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+# pytest-xdist runs one test worker per core, and a test's command-line runs start
+# worker processes of their own: OpenBLAS's threads (one per core in each process)
+# would then only contend for the cores, and each small LAPACK call (a 2x2 triangular
+# solve of scipy's gaussian_kde, a FORM step) waits for them to wake (docs/testing.md).
+# Set before the workers start, so they and their subprocesses load OpenBLAS with it;
+# a value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent

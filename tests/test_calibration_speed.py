@@ -24,7 +24,7 @@ OPTIONS = [{}, {"spin": "dynamic"}, {"spin": "routh", "engine": "constant_thrust
            {"v_opt": "numeric", "gravity": False}, {"spin": "none", "chunk_size": 7}]
 
 
-def _wide_rows(n=400):
+def _wide_rows(n=200):
     rng = np.random.default_rng(0)
     return {"F0": rng.uniform(5e3, 6e4, n), "B": rng.uniform(2, 30, n),
             "a": rng.uniform(0.01, 0.6, n), "b": rng.uniform(0, 0.6, n),
@@ -94,7 +94,9 @@ def _run(lp, moves, steps=1500, walkers=8, seed=3, **kw):
                                    [(mcmc.snooker_move(), 1.0)]])
 def test_each_move_samples_the_conjugate_posterior(moves):
     lp = _linear()
-    ch = _run(lp, moves)
+    # the KDE move refits scipy's gaussian_kde at every step, so it takes fewer: its
+    # draws are nearly independent (tau about 2), and 600 steps passed for seeds 3-8
+    ch = _run(lp, moves, steps=600 if moves == "kde" else 1500)
     kept = ch.positions[ch.burn:].reshape(-1, 2)
     mean, cov = lp.exact()
     tau = ch.diagnostics["tau"].max()

@@ -145,7 +145,8 @@ def inputs(seed, n):
     {"extra": {"I": 20.0}}, {"extra": {"b1": 0.02, "omega1": 300.0}}])
 def test_simulate_is_the_same_with_and_without_numba(options, monkeypatch):
     options = dict(options)
-    p = inputs(5, 600 if options.get("engine") != "constant_thrust" else 300)
+    # the fixed-thrust burn's numpy path (Radau IIA per row set) is the slow one here
+    p = inputs(5, 600 if options.get("engine") != "constant_thrust" else 150)
     for k, v in options.pop("extra", {}).items():
         p[k] = v
     for spin in ("dynamic", "constant"):

@@ -90,7 +90,9 @@ def test_row_alone_equals_row_in_batch_any_chunk(spin, engine, row, seed, n_othe
     batch = pd.concat([others.iloc[:pos], target, others.iloc[pos:]], ignore_index=True)
     kw = dict(spin=spin, engine=engine, gravity=gravity, v_opt=v_opt)
     alone = simulate(target, **kw)
-    results = [simulate(batch, chunk_size=c, **kw) for c in (8192, 7, 1)]
+    # the whole batch in one chunk, and each row in a chunk of its own (a chunk of 7
+    # rows would be one chunk too: the batch has at most 5 rows)
+    results = [simulate(batch, chunk_size=c, **kw) for c in (8192, 1)]
     for res in results[1:]:
         assert same(res, results[0])
     assert same(results[0].iloc[[pos]], alone)
