@@ -397,3 +397,64 @@ def test_a_spin_outlasting_the_coast_to_v_opt_takes_the_general_solver():
         if i == 0:    # the closed form from the entry, as if the spin had stopped there
             closed = mission._closed_from_rest_of_spin(law, "matched", Q, Q.V_ent, np.zeros(1))
             assert abs(closed["L_tot"][0] / out["L_tot"][0] - 1.0) > 1e-12
+
+
+# --------------------------------------------------------------------------
+# thrust_collocation.py
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("spin", [False, True])
+def test_fixed_thrust_burn_of_no_rows_is_empty(spin):
+    # a block with no row (burn_thrust's selection may be empty) takes no step
+    from spart_uq.numerics.thrust_collocation import fixed_thrust_burn
+    V, L, fine = fixed_thrust_burn(np.zeros(0), 533.0, 0.94, 19.2, 48.8e3, 9.81, 27514.68,
+                                   11.087, 1.2, 599.32, 599.32, spin)
+    assert V.shape == L.shape == fine.shape == (0,)
+    assert fine.dtype == bool
+
+
+def _drag_slope(V, F0, B, p, c, Delta, spin):
+    """dF/dV of F = F_V (V + Delta)/(p V + c) (F_V = F0 + B V^2), or of F_V alone."""
+    FV, dFV = F0 + B * V * V, 2.0 * B * V
+    if not spin:
+        return dFV
+    q = p * V + c
+    return (dFV * (V + Delta) + FV) / q - FV * (V + Delta) * p / (q * q)
+
+
+@pytest.mark.parametrize("spin", [False, True])
+def test_relaxation_time_is_the_mass_over_the_drags_slope(spin):
+    from spart_uq.numerics.thrust_collocation import relaxation_time
+    # rows: the thrust's terminal speed above the start; a start above it; a thrust
+    # below F0 (no terminal speed), from 0.1 m/s (under sqrt(1 / B)) and from 0.01 m/s
+    # (a slope under 1 N s/m, Poncelet's); from rest (Poncelet's slope 0: NaN)
+    M0, gs, F0, B, p, c, Delta = 533.0, 9.81, 27514.68, 11.087, 1.2, 610.0, 599.32
+    V0 = np.array([40.0, 120.0, 0.1, 0.01, 0.0])
+    P0 = np.array([80e3, 80e3, 1e3, 1e3, 1e3])
+    tau = relaxation_time(M0, V0, P0, gs, F0, B, p, c, Delta, spin)
+    V_term = np.sqrt(np.maximum(P0 + M0 * gs - F0, 0.0) / B)
+    assert V_term[0] > V0[0] and V_term[1] < V0[1] and np.all(V_term[2:] == 0)
+    slope = _drag_slope(np.maximum(V0, V_term), F0, B, p, c, Delta, spin)
+    want = np.where(slope > 0, M0 / np.where(slope > 0, slope, 1.0), np.nan)
+    np.testing.assert_allclose(tau, want, rtol=1e-12)
+    if not spin:
+        assert 0 < slope[3] < 1 and slope[4] == 0 and np.isnan(tau[4])
+
+
+def test_the_burns_last_step_ends_at_its_time():
+    # burn_mesh's steps (j of the table, then equal ones) are summed in floating point;
+    # the last is T - t, so that every row ends at T exactly
+    from spart_uq.numerics import thrust_collocation as tc
+    k = 40
+    T = np.linspace(0.05, 3.0, k)
+    V0, M0, m, P0, gs = np.full(k, 50.0), 533.0, 19.2, 48.8e3, 9.81
+    consts = [np.full(k, v) for v in (M0, m, P0, gs, 27514.68, 11.087, 1.2, 610.0, 599.32)]
+    tau = tc.relaxation_time(consts[0], V0, *consts[2:], True)
+    j, hu, n = tc.burn_mesh(T, tau)
+    V, t, L, big = V0.copy(), np.zeros(k), np.zeros(k), np.zeros(k)
+    tc._numpy_pass(V, t, L, tau, j, hu, T, n, *consts, True, big)
+    np.testing.assert_array_equal(t, T)
+    summed = np.zeros(k)                    # the steps alone, added up, do not
+    for step in range(n.max()):
+        summed += np.where(step >= n, 0.0, np.where(step < j, tau * tc.STEPS[min(step, 13)], hu))
+    assert np.any(summed != T)
