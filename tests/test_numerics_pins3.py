@@ -458,3 +458,50 @@ def test_the_burns_last_step_ends_at_its_time():
     for step in range(n.max()):
         summed += np.where(step >= n, 0.0, np.where(step < j, tau * tc.STEPS[min(step, 13)], hu))
     assert np.any(summed != T)
+
+
+def test_a_matched_burn_needing_negative_thrust_after_the_climb_is_flagged():
+    # test_simulate_validation.py's case (Routh's spin with I = 0.01 kg m^2: the drag
+    # falls with speed): the climb from 20 m/s reaches V_opt, where the drag is below the
+    # weight, so holding V_opt needs R < 0; the row beside it (I = 1) is fine
+    rows = pd.DataFrame([{**model.NOMINAL, "V_ent": 20.0, "I": I, "M0": 1000.0, "M_ch": 300.0}
+                         for I in (0.01, 1.0)])
+    out = simulate(rows, spin="routh", engine="matched")
+    assert list(out.status.astype(str)) == [mission.NEG_THRUST, "ok"]
+
+
+# --------------------------------------------------------------------------
+# coast.py
+# --------------------------------------------------------------------------
+
+def test_the_coasting_invariant_gives_the_spin_and_holds_it_at_0():
+    # (1)-(3) while coasting: I omega - mu M V + mu M g s t is constant, so from (V0, t0,
+    # omega0): omega = omega0 + mu M ((V - V0) - g s (t - t0)) / I, and 0 once stopped
+    from spart_uq.numerics import coast
+    P = nominal_rows(1)
+    M = P.M0
+    I = P.a * P.mu * M
+    s0 = State(np.array([100.0]), np.array([0.2]), np.array([3.0]), np.array([5.0]))
+    w = coast._coast_invariant(P, M, s0)
+    rate = P.mu[0] * M[0] / I[0]                     # d omega / dV at fixed t [rad/m]
+    free = []
+    for V, t in [(100.0, 0.2), (99.9, 0.2), (99.5, 0.25), (90.0, 0.3)]:
+        free.append(5.0 + rate * ((V - 100.0) - P.gs[0] * (t - 0.2)))
+        np.testing.assert_allclose(w(np.array([V]), np.array([t])), [max(free[-1], 0.0)],
+                                   rtol=1e-12)
+    assert 0.0 < free[2] < 1.0 and free[3] < 0.0     # a slow spin, and a stopped one
+
+
+def test_poncelet_coasts_stop_only_where_f0_exceeds_the_weight():
+    # F0' = F0 - M g s of 0.5 N, exactly 0 (M a power of 2) and -0.5 N: only the first
+    # soil stops the penetrator (Poncelet's drag at rest is F0)
+    from spart_uq.numerics import coast
+    P = nominal_rows(3)
+    M = np.full(3, 4096.0)
+    P["gs"] = (P.F0 - np.array([0.5, 0.0, -0.5])) / M
+    assert P.F0[1] - M[1] * P.gs[1] == 0.0
+    G, ok = coast.closed_antiderivative(Law("none", True), P, M, np.zeros(3), np.full(3, 50.0))
+    np.testing.assert_array_equal(ok, [True, False, False])
+    # and the depth of the first: M/(2B) ln((F0' + B V^2) / F0')
+    np.testing.assert_allclose(G.between(np.full(3, 50.0), np.zeros(3))[0],
+                               M[0] / (2 * P.B[0]) * np.log1p(P.B[0] * 2500.0 / 0.5), rtol=1e-9)
