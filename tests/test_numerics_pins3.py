@@ -505,3 +505,12 @@ def test_poncelet_coasts_stop_only_where_f0_exceeds_the_weight():
     # and the depth of the first: M/(2B) ln((F0' + B V^2) / F0')
     np.testing.assert_allclose(G.between(np.full(3, 50.0), np.zeros(3))[0],
                                M[0] / (2 * P.B[0]) * np.log1p(P.B[0] * 2500.0 / 0.5), rtol=1e-9)
+
+
+def test_burn_mesh_counts_steps_in_integers():
+    # the kernel takes n as an integer array (numba types it so)
+    from spart_uq.numerics import thrust_collocation as tc
+    T, tau = np.array([1.0, 0.3, 40.0]), np.array([0.05, 0.2, 0.01])
+    j, hu, n = tc.burn_mesh(T, tau)
+    assert n.dtype == np.int64 and j.dtype.kind == "i"
+    np.testing.assert_array_equal(n, j + np.maximum(np.ceil((T - tau * tc.THETA[j]) / (T / 4)), 1))
