@@ -10,6 +10,7 @@ against their definitions on small problems.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import stats
 
@@ -321,14 +322,25 @@ def test_a_resumed_chain_reads_its_log_probabilities_and_calls_nothing_twice(tmp
     moved = np.any(np.diff(whole.positions, axis=0) != 0, axis=2)
     assert moved[8, 2] and not moved[9, 2]
     lp.calls = lp.rows = 0
-    resumed = mcmc.run_chain(lp, ("a", "b"), None, folder=tmp_path, max_steps=14,
-                             progress=False, **kw)
+    resumed = mcmc.run_chain(lp, ("a", "b"), None, folder=tmp_path, max_steps=14, **kw)
+    err = capsys.readouterr().err        # the bar goes on from the stored steps, and is cleared
+    assert "14/14 [" in err and "step/s]" in err and not err.endswith("\n")
     assert (lp.calls, lp.rows) == (2 * 4, 8 * 4)            # the stored log-probabilities read
     assert resumed.resumed_at == 10
     np.testing.assert_array_equal(resumed.positions, whole.positions)
     np.testing.assert_array_equal(resumed.log_prob, whole.log_prob)
     np.testing.assert_array_equal(resumed.accepted, whole.accepted)
     np.testing.assert_array_equal(whole.log_prob, lp(whole.positions.reshape(-1, 2)).reshape(14, 8))
+    # not converged: the full table on the chain after its burn-in
+    assert whole.burn > 0
+    pd.testing.assert_frame_equal(whole.diagnostics,
+                                  mcmc.diagnose(("a", "b"), whole.positions, whole.burn, 10**6)[0])
+    # in other coordinates: the positions mapped, the sampler's own kept beside them
+    mapped = mcmc.run_chain(lp, ("a", "b"), INIT, max_steps=14, progress=False,
+                            to_x=lambda z: 2.0 * z + 1.0, **kw)
+    np.testing.assert_array_equal(mapped.coords, whole.positions)
+    np.testing.assert_array_equal(mapped.positions, 2.0 * whole.positions + 1.0)
+    assert whole.coords is None
 
 
 # --- mcmc.py: the start ----------------------------------------------------------------------
@@ -556,7 +568,7 @@ def test_start_walkers_polish_off_centre_priors_to_pinned_points(monkeypatch, mu
         assert wall - 0.01 < 1.0 + 3.413 * seen["z"][0] <= wall
 
 
-@pytest.mark.slow      # 200 L-BFGS-B iterations: about 2.5 s here
+@pytest.mark.slow      # 200 L-BFGS-B iterations: 0.5 to 2.5 s on the shared 2-core machine
 def test_start_walkers_polish_stops_after_200_iterations(monkeypatch):
     import scipy.optimize
 
@@ -593,15 +605,113 @@ def exact_move():
     return emcee.moves.MHMove(propose)
 
 
-def test_a_chain_converged_when_stopped_resumes_to_no_new_steps(tmp_path):
+def test_a_chain_converged_when_stopped_resumes_to_no_new_steps(tmp_path, capsys):
     from spart_uq.probability import mcmc
     lp = Counted()
     kw = dict(seed=5, progress=False, folder=tmp_path, moves=exact_move())
-    first = mcmc.run_chain(lp, ("a", "b"), INIT, max_steps=250, target_ess=10**6, **kw)
+    first = mcmc.run_chain(lp, ("a", "b"), INIT, max_steps=250, target_ess=10**6,
+                           **dict(kw, progress=True))
     assert first.steps == 250 and not first.converged
+    tau = mcmc._tau(first.positions[first.burn:]).max()     # the bar's last postfix
+    assert f"acc=1.00, tau={tau:.0f}]" in capsys.readouterr().err
     calls = lp.calls
     again = mcmc.run_chain(lp, ("a", "b"), None, max_steps=500, target_ess=100, **kw)
     assert again.converged and again.steps == 250 and lp.calls == calls   # checked as read
     np.testing.assert_array_equal(again.positions, first.positions)
-    assert again.burn == mcmc.burn_in(first.positions)
-    assert (again.diagnostics["ess_bulk"] >= 100).all()
+    assert again.burn == mcmc.burn_in(first.positions) > 0
+    pd.testing.assert_frame_equal(again.diagnostics, mcmc.diagnose(("a", "b"), first.positions,
+                                                                   again.burn, 100)[0])
+    # run in one go with the small target: it stops at the check after its first segment
+    once = mcmc.run_chain(lp, ("a", "b"), INIT, max_steps=500, target_ess=100,
+                          **dict(kw, folder=None))
+    assert once.converged and once.steps == 250
+    np.testing.assert_array_equal(once.positions, first.positions)
+
+
+# --- mcmc.py: burn-in, tau, the diagnostics' rule at its thresholds, the bar -------------------
+
+def test_burn_in_from_four_steps_and_capped_at_half(monkeypatch):
+    from spart_uq.probability import mcmc
+    taus = []
+    monkeypatch.setattr(mcmc, "_tau", lambda p: np.array(taus[-1]))
+    for n, tau, want in ((3, [5.0], 0), (4, [0.2, 1.0], 2), (5, [0.5], 2), (5, [0.3], 1),
+                         (40, [4.0], 12), (40, [10.0], 20), (41, [np.nan, 10.0], 20)):
+        taus.append(tau)     # ceil(3 tau), at most half of the steps, from 4 steps on
+        assert mcmc.burn_in(np.zeros((n, 2, len(tau)))) == want
+
+
+def test_tau_of_a_parameter_not_yet_moved_is_quiet(caplog, capsys):
+    import warnings
+
+    from spart_uq.probability import mcmc
+    pos = np.random.default_rng(3).standard_normal((30, 4, 2))
+    pos[:, :, 0] = 0.0                      # every walker still at its start
+    walk = np.cumsum(np.random.default_rng(4).standard_normal((40, 6, 1)), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tau = mcmc._tau(pos)
+        mcmc._tau(walk)                     # shorter than 50 tau: emcee would log that
+    assert np.isnan(tau[0]) and np.isfinite(tau[1])
+    assert caplog.records == [] and capsys.readouterr().err == ""
+
+
+class _Fake:
+    """An arviz function's result: .to_array().to_numpy() gives the values."""
+
+    def __init__(self, values):
+        self.values = np.asarray(values, float)
+
+    def to_array(self):
+        return self
+
+    def to_numpy(self):
+        return self.values
+
+
+@pytest.mark.parametrize("over_tau, r_hat, ess, ok", [
+    (50.0, 1.01 - 1e-12, 100.0, True), (50.0 - 1e-9, 1.0, 100.0, False),
+    (60.0, 1.01, 150.0, False), (60.0, 1.0, 100.0 - 1e-9, False)])
+def test_diagnose_rule_at_its_thresholds(monkeypatch, over_tau, r_hat, ess, ok):
+    from spart_uq.probability import mcmc
+    az = mcmc._arviz()
+    kept = np.random.default_rng(5).standard_normal((100, 4, 2))
+    monkeypatch.setattr(mcmc, "_tau", lambda p: np.full(2, p.shape[0] / over_tau))
+    monkeypatch.setattr(az, "rhat", lambda ds, **k: _Fake([r_hat, 1.0]))
+    real_ess = az.ess            # still called by _mcse_sd on arrays
+    monkeypatch.setattr(az, "ess", lambda ds, **k: real_ess(ds, **k) if isinstance(
+        ds, np.ndarray) else _Fake([ess, 1e6]))
+    for full in (True, False):
+        table, verdict = mcmc.diagnose(("a", "b"), kept, 0, 100, full=full)
+        assert verdict is ok
+        np.testing.assert_allclose(table["steps_over_tau"], over_tau, rtol=1e-12)
+        # stopped at the first criterion that fails: the later columns left NaN
+        assert table["r_hat"].isna().all() == (not full and over_tau < 50)
+        assert table["ess_bulk"].isna().all() == (not full and (over_tau < 50 or r_hat >= 1.01))
+
+
+def test_diagnose_columns_are_arviz_s_and_nan_floats_when_stopped_early():
+    from spart_uq.probability import mcmc
+    az = mcmc._arviz()
+    pos = np.random.default_rng(6).standard_normal((80, 6, 2)) * [1.0, 2.0]
+    table, _ = mcmc.diagnose(("a", "b"), pos, 20, 10)
+    ds = az.convert_to_dataset({k: pos[20:, :, j].T for j, k in enumerate("ab")})
+    for col, f, method in (("r_hat", az.rhat, "rank"), ("ess_bulk", az.ess, "bulk"),
+                           ("ess_tail", az.ess, "tail"), ("mcse_mean", az.mcse, "mean")):
+        np.testing.assert_allclose(table[col], f(ds, method=method).to_array().to_numpy(),
+                                   rtol=1e-12)
+    walk = np.cumsum(np.random.default_rng(7).standard_normal((40, 6, 1)), axis=0)
+    table, ok = mcmc.diagnose(("a",), walk, 0, 10, full=False)     # 40 steps < 50 tau
+    assert not ok
+    for col in ("r_hat", "ess_bulk", "ess_tail", "mcse_mean", "mcse_sd"):
+        assert table[col].dtype == np.float64 and table[col].isna().all()
+
+
+def test_mcse_sd_of_light_tailed_draws():
+    from spart_uq.probability import mcmc
+    az = mcmc._arviz()
+    kept = np.random.default_rng(8).random((300, 6, 1))       # uniform: kurtosis 1.8 < 2
+    sq = (kept[:, :, 0] - kept.mean()) ** 2
+    kurt = (sq * sq).mean() / sq.mean() ** 2
+    assert kurt < 2
+    want = np.sqrt(sq.mean()) * np.sqrt((kurt - 1) / (4 * az.ess(sq.T, method="mean")))
+    assert mcmc._mcse_sd(kept)[0] == pytest.approx(want, rel=1e-12)
