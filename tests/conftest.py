@@ -52,6 +52,7 @@ QUICK = {
     "test_calibration_pins.py": (),   # its sampler runs and SALib defaults mark themselves slow
     "test_calibration_pins2.py": (),
     "test_numerics_pins.py": (),
+    "test_numerics_pins2.py": (),
     "test_numerics_pins3.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
