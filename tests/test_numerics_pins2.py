@@ -40,3 +40,14 @@ def test_series_of_other_indexes_are_refused_whole(third):
     assert str(e.value) == (f"inputs 'M0' and {other!r} are pandas Series with different indexes; "
                             "values are paired by position, so align them first (or pass one "
                             "DataFrame)")
+
+
+@pytest.mark.parametrize("s", [1, 2, 3, 5, 8])
+def test_legendre_gauss_is_numpy_s_leggauss_in_order(s):
+    from spart_uq.numerics.integrate import legendre_gauss
+    x, w = legendre_gauss(s)
+    ref_x, ref_w = np.polynomial.legendre.leggauss(s)
+    assert x.dtype == w.dtype == np.float64 and x.shape == w.shape == (s,)
+    assert (np.diff(x) > 0).all()                     # ascending, as numpy's
+    np.testing.assert_allclose(x, ref_x, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(w, ref_w, rtol=1e-13)
