@@ -320,6 +320,7 @@ def test_coast_steps_double_at_each_power_of_3_of_alpha_times_poncelets_depth():
     # every fifth row: F0 below M g s, so F0' is |F0 - M g s| (a coast that the soil
     # does not stop; its steps are counted all the same)
     P.F0[i % 5 == 1] = 0.5 * P.M0[i % 5 == 1] * P.gs[i % 5 == 1]
+    P.F0[-3] = P.M0[-3] * P.gs[-3] + 0.5     # F0' = 0.5 N (not 1 N), at 3^3 (1 + EPS)
     V_hi, v_lo = 100.0 + 30.0 * (i % 6), np.where(i % 2 == 0, 0.0, 20.0)
     F0p = np.abs(P.F0 - P.M0 * P.gs)
     L = P.M0 / (2 * P.B) * np.log((F0p + P.B * V_hi ** 2) / (F0p + P.B * v_lo ** 2))
