@@ -9,6 +9,8 @@ solves, spinning SPART and twin, timed inside ``simulate``), build the table
 sidecar's checksum) and write it to a file in the output's file system.  Each
 step is timed on the same chunks, one process, after a first chunk that warms
 the kernels; the median over ``--chunks`` chunks is printed with its share.
+The baseline measured beside it: the same chunk as a DataFrame converted with
+``pa.Table.from_pandas`` (the path before ``Evaluator.table``).
 
 The whole command's bound then follows (Amdahl): with ``c`` seconds of a
 chunk, ``n`` chunks and ``j`` workers, the model phase takes at least
@@ -38,8 +40,7 @@ from spart_uq.studies import config  # noqa: E402
 from spart_uq.studies.methods import _common  # noqa: E402
 import spart_uq.studies.methods  # noqa: E402,F401  (each method's module, for its design)
 
-STEPS = ("model solves", "rest of the task", "to Arrow", "parquet encode", "sha256",
-         "file write")
+STEPS = ("model solves", "rest of the task", "parquet encode", "sha256", "file write")
 
 
 def _timed(timings, key, fn, *args, **kw):
@@ -51,7 +52,8 @@ def _timed(timings, key, fn, *args, **kw):
 
 def chunk_budget(study_path, n_chunks):
     """({step: median seconds per chunk} over up to ``n_chunks`` chunks after the
-    first, the study's number of chunks, the number timed, bytes of the last).
+    first, the study's number of chunks, the number timed, bytes of the last, and
+    (the baseline's task besides the solves, the same of Evaluator.table)).
     A study of several variants: its base variant's chunks."""
     study = config.load_study(study_path)
     design = sys.modules[f"spart_uq.studies.methods.{study.method}"].design(study)
@@ -67,11 +69,13 @@ def chunk_budget(study_path, n_chunks):
             chunks = list(range(1, ev.n_chunks))[:n_chunks] or [0]
             for i in chunks:
                 before = len(timings.get("solve", ()))
-                table = _timed(timings, "task", ev, i)
+                arrow = _timed(timings, "task", ev.table, i)
                 timings.setdefault("model solves", []).append(
                     sum(timings["solve"][before:]))
-                arrow = _timed(timings, "to Arrow", pa.Table.from_pandas, table,
-                               preserve_index=False)
+                # the baseline: the chunk as a DataFrame, then converted (what the
+                # pools did before Evaluator.table)
+                _timed(timings, "frame path", lambda: pa.Table.from_pandas(
+                    ev(i), preserve_index=False))
                 sink = pa.BufferOutputStream()
                 _timed(timings, "parquet encode", pq.write_table, arrow, sink,
                        **store.parquet_options(arrow.schema))
@@ -82,9 +86,12 @@ def chunk_budget(study_path, n_chunks):
     finally:
         sim._solve_checked = solve
     med = {k: statistics.median(v) for k, v in timings.items()}
+    frame_path = statistics.median(
+        [f - s for f, s in zip(timings["frame path"], timings["model solves"])])
     med["rest of the task"] = med.pop("task") - med["model solves"]
     med.pop("solve")
-    return {k: med[k] for k in STEPS}, ev.n_chunks, len(chunks), len(data)
+    return ({k: med[k] for k in STEPS}, ev.n_chunks, len(chunks), len(data),
+            (frame_path, med["rest of the task"]))
 
 
 def serial_phases(report):
@@ -101,7 +108,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2, help="workers of the bound (default 2)")
     ap.add_argument("--report", help="report.md of a run of the study, for the serial phases")
     a = ap.parse_args(argv)
-    budget, n, timed, size = chunk_budget(a.study, a.chunks)
+    budget, n, timed, size, (frame_rest, arrow_rest) = chunk_budget(a.study, a.chunks)
     per_chunk = sum(budget.values())
     print(f"{Path(a.study).name}: {n} chunks, {size / 1e6:.1f} MB each as parquet; "
           f"median of {timed} chunk(s), one process")
@@ -109,6 +116,9 @@ def main(argv=None):
         print(f"  {k:18s} {1e3 * v:7.1f} ms  {100 * v / per_chunk:5.1f} %")
     print(f"  {'one chunk':18s} {1e3 * per_chunk:7.1f} ms; the model's solves are "
           f"{100 * budget['model solves'] / per_chunk:.0f} % of it")
+    print(f"the task besides the solves: {1e3 * arrow_rest:.1f} ms to an Arrow table "
+          f"(Evaluator.table) against {1e3 * frame_rest:.1f} ms by a DataFrame and "
+          f"from_pandas, the baseline: {arrow_rest / frame_rest:.2f}x")
     print(f"the base variant's model phase at least {n * per_chunk / a.jobs:.2f} s on {a.jobs} workers "
           f"({n * per_chunk:.2f} s of worker time)")
     if a.report:

@@ -39,6 +39,7 @@ CLI_TIMEOUT_S = 600
 #: test of a file not listed here is slow: a new test file joins the quick loop
 #: by its entry here.  Chosen from mutmut's per-test timings (docs/testing.md).
 QUICK = {
+    "test_chunk_table.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),

@@ -142,7 +142,8 @@ def test_parquet_options():
 
 
 def test_a_non_frame_is_refused_by_name(tmp_path):
-    with pytest.raises(TypeError, match=r"^task\(4\) returned dict; expected a pandas.DataFrame$"):
+    with pytest.raises(TypeError, match=r"^task\(4\) returned dict; expected a "
+                       r"pandas.DataFrame or a pyarrow.Table$"):
         store.encode_chunk({"a": [1]}, 4)
     with pytest.raises(TypeError, match=r"^task\(2\) returned list"):
         store.store_chunk(tmp_path, 2, [1])

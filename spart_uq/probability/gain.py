@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 
 from .. import model
-from ..numerics import simulate
+from ..numerics.mission import STATUS
 from ..numerics.rows import NON_FINITE
+from ..numerics.simulate import simulate_arrays
 from ..numerics.simulate import _broadcast, _numeric  # simulate's own input checks
 
 TWIN_DRAGS = ("poncelet", "same_law")
@@ -52,6 +53,30 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
         input that is not a number, and everything :func:`spart_uq.simulate`
         refuses, checked before any row is solved.
     """
+    arrays, index = spin_gain_arrays(inputs, twin_drag=twin_drag, thrust_loss=thrust_loss,
+                                     spinup_speed_loss=spinup_speed_loss, **simulate_options)
+    categories = list(STATUS)
+    columns = {k: (pd.Categorical.from_codes(v, categories=categories)
+                   if k in ("twin_status", "status") else v) for k, v in arrays.items()}
+    return pd.DataFrame(columns, index=index)
+
+
+def spin_gain_arrays(inputs, *, twin_drag="poncelet", thrust_loss=False,
+                     spinup_speed_loss=0.05, **simulate_options):
+    """:func:`spin_gain` without the result table: the same checks, the same numbers.
+
+    For the chunks of a study, which go to Arrow and parquet without a DataFrame
+    (:meth:`spart_uq.studies.evaluate.Evaluator.table`).  Parameters as
+    :func:`spin_gain`.
+
+    Returns
+    -------
+    (dict, index)
+        Output name -> (n,) array, in :func:`spin_gain`'s column order, with
+        ``twin_status`` and ``status`` as int8 codes into
+        :data:`~spart_uq.numerics.mission.STATUS`; and the index :func:`spin_gain`
+        gives its table (None: a RangeIndex).
+    """
     if twin_drag not in TWIN_DRAGS:
         raise ValueError(f"option 'twin_drag' must be one of {TWIN_DRAGS}; got {twin_drag!r}")
     if not isinstance(thrust_loss, (bool, np.bool_)):
@@ -82,9 +107,9 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
         ratio = model.thrust_loss_ratio(**gas)
         spin_in["I_sp"] = np.asarray(spin_in.get("I_sp", model.NOMINAL["I_sp"]), float) / ratio
     twin_opts = dict(simulate_options, spin="none" if twin_drag == "poncelet" else "constant")
-    spinning = simulate(spin_in, **simulate_options)
-    twin = simulate(twin_in, **twin_opts)
-    L_spin, L_twin = spinning["L_tot"].to_numpy(), twin["L_tot"].to_numpy()
+    spinning = simulate_arrays(spin_in, **simulate_options)
+    twin = simulate_arrays(twin_in, **twin_opts)
+    L_spin, L_twin = spinning["L_tot"], twin["L_tot"]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         G = L_spin / L_twin - 1.0
     # two depths, yet no finite G (a twin depth of 0, or an overflow): NaN and its
@@ -92,12 +117,7 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     odd = ~np.isfinite(G) & np.isfinite(L_spin) & np.isfinite(L_twin)
     if odd.any():
         G = np.where(odd, np.nan, G)
-        spinning = spinning.copy()
-        spinning.loc[odd, "status"] = NON_FINITE  # by position: simulate's index is
-        # a RangeIndex here, the caller's index being put back at the end
-    out = pd.DataFrame({"L_spin": L_spin, "L_twin": L_twin, "G": G,
-                        "twin_status": twin["status"].array})
-    out = pd.concat([out, spinning.reset_index(drop=True)], axis=1)
-    if index is not None:
-        out.index = index
-    return out
+        spinning["status"] = np.where(odd, np.int8(STATUS.index(NON_FINITE)),
+                                      spinning["status"])
+    return {"L_spin": L_spin, "L_twin": L_twin, "G": G, "twin_status": twin["status"],
+            **spinning}, index

@@ -86,7 +86,9 @@ def run_chunks(
     ----------
     task : callable, picklable
         ``task(i) -> pandas.DataFrame`` for ``0 <= i < n_chunks``, deterministic in
-        ``i`` (so that any worker count gives the same tables).
+        ``i`` (so that any worker count gives the same tables).  A task with a
+        ``table(i)`` method is asked for that instead: a pyarrow Table of the same
+        chunk (:func:`~spart_uq.runner.store.chunk_table`).
     n_chunks : int
         Number of chunks, >= 1.
     out_dir : path, keyword-only

@@ -31,7 +31,7 @@ import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
 from .. import forkserver
-from .store import encode_chunk, store_chunk
+from .store import chunk_table, encode_chunk, store_chunk
 
 __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers",
            "prestart_workers"]
@@ -240,7 +240,7 @@ def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
     (int, bytes)
         The chunk index and the parquet bytes of its table.
     """
-    return i, encode_chunk(task(i), i)
+    return i, encode_chunk(chunk_table(task, i), i)
 
 
 _watched: list = []   # the parent pid this worker process watches (set once)
@@ -290,7 +290,7 @@ def compute_and_store(task: Callable, i: int, out_dir, place=None,
     (:func:`_watch_parent`).  Returns ``(i, None)``.
     """
     _watch_parent(parent)
-    store_chunk(out_dir, i, task(i), place)
+    store_chunk(out_dir, i, chunk_table(task, i), place)
     return i, None
 
 

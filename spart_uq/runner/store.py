@@ -52,6 +52,7 @@ __all__ = [
     "chunk_state",
     "chunks_dir",
     "completed_chunks",
+    "chunk_table",
     "encode_chunk",
     "file_sha256",
     "folder_lock",
@@ -132,7 +133,7 @@ def _sidecar(digest: str, path: Path, i: int, place: ChunkPlace | None) -> bytes
     return text.encode()
 
 
-def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
+def encode_chunk(table: pd.DataFrame | pa.Table, i: int) -> pa.Buffer:
     """Serialise one chunk to parquet bytes (runs in a dask worker, which sends them back).
 
     Returns the bytes as a ``pyarrow.Buffer`` (bytes-like: hashlib, file writes
@@ -141,16 +142,16 @@ def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
 
     Parameters
     ----------
-    table : pandas.DataFrame (rows, columns)
-        What ``task(i)`` returned. Its index is not stored: keep run identifiers
-        in a column.
+    table : pandas.DataFrame or pyarrow.Table (rows, columns)
+        What ``task(i)`` returned (:func:`chunk_table`). A DataFrame's index is not
+        stored: keep run identifiers in a column.
     i : int
         Chunk index, only used in the error message.
 
     Raises
     ------
     TypeError
-        If ``table`` is not a DataFrame.
+        If ``table`` is neither a DataFrame nor a pyarrow Table.
     """
     arrow = _arrow_table(table, i)
     sink = pa.BufferOutputStream()
@@ -158,7 +159,7 @@ def encode_chunk(table: pd.DataFrame, i: int) -> pa.Buffer:
     return sink.getvalue()
 
 
-def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame,
+def store_chunk(out_dir: str | os.PathLike, i: int, table: pd.DataFrame | pa.Table,
                 place: ChunkPlace | None = None) -> None:
     """Encode chunk ``i`` straight into its file, then write its SHA-256 sidecar.
 
@@ -197,11 +198,20 @@ class _HashingWriter(io.RawIOBase):
         return self._fh.write(data)
 
 
+def chunk_table(task, i: int):
+    """Chunk ``i`` of ``task``: ``task.table(i)`` where the task has that method (a
+    pyarrow Table, as a study's :class:`~spart_uq.studies.evaluate.Evaluator` makes it
+    from its arrays), else ``task(i)``."""
+    table = getattr(task, "table", None)
+    return table(i) if callable(table) else task(i)
+
+
 def _arrow_table(table, i):
+    if isinstance(table, pa.Table):
+        return table
     if not isinstance(table, pd.DataFrame):
-        raise TypeError(
-            f"task({i}) returned {type(table).__name__}; expected a pandas.DataFrame"
-        )
+        raise TypeError(f"task({i}) returned {type(table).__name__}; expected a "
+                        "pandas.DataFrame or a pyarrow.Table")
     return pa.Table.from_pandas(table, preserve_index=False)
 
 

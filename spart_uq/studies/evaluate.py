@@ -8,7 +8,9 @@ import pandas as pd
 
 from .. import model
 from ..numerics import simulate
-from ..probability.gain import GAS_INPUTS, spin_gain
+from ..numerics.mission import STATUS
+from ..numerics.simulate import simulate_arrays
+from ..probability.gain import GAS_INPUTS, spin_gain, spin_gain_arrays
 from ..probability.sampling import random_rows
 
 
@@ -81,34 +83,67 @@ class Evaluator:
 
     def __call__(self, i):
         """Chunk i: a DataFrame with run, scenario, u_<input> (designs), <input>, outputs."""
+        if self.test_model == "ishigami" or self.columns:
+            return pd.concat([self._evaluate(s_idx, sel, u) for s_idx, sel, u in self._parts(i)],
+                             ignore_index=True)
+        return _frame(self._arrays(i))
+
+    def table(self, i):
+        """Chunk i as a pyarrow Table: ``pa.Table.from_pandas(self(i), preserve_index=False)``,
+        its schema and pandas metadata included (so the same parquet bytes), made from
+        the solver's arrays without the DataFrame, which cost a quarter of a chunk's
+        time besides the model (docs/benchmarks.md, "The 10⁷-run command's bound")."""
+        import pyarrow as pa
+
+        if self.test_model == "ishigami" or self.columns:
+            return pa.Table.from_pandas(self(i), preserve_index=False)
+        arrays = self._arrays(i)
+        schema = pa.Schema.from_pandas(_frame({k: v[:0] for k, v in arrays.items()}),
+                                       preserve_index=False)
+        return pa.Table.from_arrays([_arrow(schema.field(k).type, v) for k, v in arrays.items()],
+                                    schema=schema)
+
+    def _parts(self, i):
+        """(scenario, runs, unit rows) of each scenario that chunk ``i`` spans."""
         start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
         runs = np.arange(start, stop)
-        parts = []
         for s_idx in np.unique(runs // self.n_design):
             sel = runs[runs // self.n_design == s_idx]
-            u = self.unit_rows(sel[0] % self.n_design, sel[-1] % self.n_design + 1)
-            parts.append(self._evaluate(int(s_idx), sel, u))
-        return pd.concat(parts, ignore_index=True)
+            yield int(s_idx), sel, self.unit_rows(sel[0] % self.n_design,
+                                                  sel[-1] % self.n_design + 1)
+
+    def _arrays(self, i):
+        """Chunk i's columns, name -> (n,) array (statuses as codes into STATUS)."""
+        parts = [self._chunk_arrays(s_idx, sel, u) for s_idx, sel, u in self._parts(i)]
+        if len(parts) == 1:
+            return parts[0]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
     def outputs_at(self, s_idx, values):
         """The model's table (outputs, then events) at input ``values`` (name -> (n,)
         physical values) of scenario ``s_idx``: what a run computes, for callers
         that choose their own points (FORM, subset simulation)."""
-        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
-        inputs = {**scen, **values}
         if self.test_model == "ishigami":
             res = ishigami(values)
-        elif self.needs_gain:
-            res = spin_gain(inputs, **self.gain, **self.model)
+            for e in self.events:
+                res[e.name] = e.indicator(res[e.output].to_numpy())
+            return res
+        return _frame(self._output_arrays(s_idx, values))
+
+    def _output_arrays(self, s_idx, values):
+        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
+        inputs = {**scen, **values}
+        if self.needs_gain:
+            res, _ = spin_gain_arrays(inputs, **self.gain, **self.model)
         else:
-            res = simulate({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
-                           **self.model)
+            res = simulate_arrays({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
+                                  **self.model)
         for e in self.events:
-            res[e.name] = e.indicator(res[e.output].to_numpy())
+            res[e.name] = e.indicator(res[e.output])
         return res
 
-    def _evaluate(self, s_idx, runs, u):
-        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
+    def _values(self, runs, u):
+        """The physical inputs of ``runs`` at unit rows ``u`` (and a posterior's draws)."""
         values = {n: d.ppf(u[:, j]) for j, (n, d) in enumerate(zip(self.names, self.dists))}
         if self.posterior is not None:
             from ..probability.calibration import resample_rows
@@ -116,10 +151,15 @@ class Evaluator:
             rows = np.asarray(runs) % self.n_design
             joint = resample_rows(draws, int(rows[0]), int(rows[-1]) + 1, seed=self.seed)
             values.update({n: joint[:, j] for j, n in enumerate(names)})
-        res = self.outputs_at(s_idx, values)
-        if self.columns:   # skips the inputs' columns and the concatenation
-            return pd.DataFrame({c: (np.full(runs.size, s_idx, np.int32) if c == "scenario"
-                                     else res[c].to_numpy()) for c in self.columns})
+        return values
+
+    def _chunk_arrays(self, s_idx, runs, u):
+        values = self._values(runs, u)
+        return {**self._head(s_idx, runs, u, values), **self._output_arrays(s_idx, values)}
+
+    def _head(self, s_idx, runs, u, values):
+        """The columns before the outputs: run, scenario, u_<input> (designs), the inputs."""
+        scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
         head = {"run": runs, "scenario": np.full(runs.size, s_idx, np.int32)}
         if self.design is not None:  # the unit-cube point, to re-analyse with SALib
             head.update({f"u_{n}": u[:, j] for j, n in enumerate(self.names)})
@@ -127,8 +167,38 @@ class Evaluator:
         for k in ("M0", "M_ch", "V_ent"):
             if k not in values:
                 head[k] = np.full(runs.size, scen.get(k, model.NOMINAL[k]))
-        frame = pd.DataFrame(head)
-        return pd.concat([frame, res.reset_index(drop=True)], axis=1)
+        return head
+
+    def _evaluate(self, s_idx, runs, u):
+        """Chunk rows as a DataFrame, for the test model and the ``columns`` chunks."""
+        values = self._values(runs, u)
+        res = self.outputs_at(s_idx, values)
+        if self.columns:   # skips the inputs' columns and the concatenation
+            return pd.DataFrame({c: (np.full(runs.size, s_idx, np.int32) if c == "scenario"
+                                     else res[c].to_numpy()) for c in self.columns})
+        head = pd.DataFrame(self._head(s_idx, runs, u, values))
+        return pd.concat([head, res.reset_index(drop=True)], axis=1)
+
+
+#: the columns of a chunk that hold status codes (categories :data:`STATUS`)
+STATUS_COLUMNS = ("status", "twin_status")
+
+
+def _frame(arrays):
+    """The DataFrame of a chunk's (or a model call's) arrays: statuses categorical."""
+    categories = list(STATUS)
+    return pd.DataFrame({k: (pd.Categorical.from_codes(v, categories=categories)
+                             if k in STATUS_COLUMNS else v) for k, v in arrays.items()})
+
+
+def _arrow(kind, values):
+    """One column as Arrow of type ``kind``; a status's codes as its dictionary."""
+    import pyarrow as pa
+
+    if pa.types.is_dictionary(kind):
+        return pa.DictionaryArray.from_arrays(pa.array(values, kind.index_type),
+                                              pa.array(STATUS, kind.value_type))
+    return pa.array(values, kind)
 
 
 def ishigami(values, a=7.0, b=0.1):
