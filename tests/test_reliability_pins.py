@@ -266,11 +266,11 @@ FORM_GOLDEN = {
     ("hlrf", (1, 0)): dict(beta=1.0074227456235054,
                            u_star=[0.7769542431082099, -0.6412820693858132],
                            alpha=[0.7712298099973474, -0.6365568161377705], iterations=19,
-                           evaluations=122, message="converged in 19 iterations"),
+                           evaluations=123, message="converged in 19 iterations"),
     ("slsqp", (1, 0)): dict(beta=1.0074227456235052,
                             u_star=[0.7769543468765535, -0.641281943663807],
                             alpha=[0.7712297049581587, -0.6365569433995293], iterations=11,
-                            evaluations=105, message="converged in 11 iterations (SLSQP)"),
+                            evaluations=106, message="converged in 11 iterations (SLSQP)"),
 }
 
 
@@ -282,8 +282,8 @@ def test_form_golden_search_and_its_counts(method, u0):
                   u0=None if u0 is None else list(u0))     # ints: the start is made float
     assert (r.names, r.converged, r.iterations, r.evaluations, r.message) == (
         ("a", "b"), True, want["iterations"], want["evaluations"], want["message"])
-    # every limit-state value is counted; with a start, g(0) for beta's sign is not
-    assert g.rows == r.evaluations + (u0 is not None)
+    # every limit-state value is counted, with a start g(0) for beta's sign too
+    assert g.rows == r.evaluations
     assert r.beta == pytest.approx(want["beta"], rel=1e-10)
     np.testing.assert_allclose(r.u_star, want["u_star"], rtol=1e-9)
     np.testing.assert_allclose(r.alpha, want["alpha"], rtol=1e-9)

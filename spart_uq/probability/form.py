@@ -107,6 +107,7 @@ def form(g, dists, *, names=None, u0=None, tol=1e-6, max_iter=100, h=1e-3, metho
     u, gv, grad, g0_sign, converged, it, evals, message = search(g_u, u, tol, max_iter, h)
     if u0 is not None:   # beta's sign is g's at the origin, not at the start
         g0_sign = np.sign(g_u(np.zeros((1, d)))[0])
+        evals += 1
     return _finish(names, dists, u, gv, grad, g0_sign, converged, it, evals, message)
 
 
