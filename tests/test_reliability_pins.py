@@ -716,3 +716,12 @@ def test_regional_sensitivity_of_an_empty_event_without_a_warning():
         row = R.regional_sensitivity({"a": np.linspace(0, 1, 10)}, np.zeros(10, bool),
                                      event="e").iloc[0]
     assert np.isnan(row["ks"]) and (row["n_in"], row["n_out"]) == (0, 10)
+
+
+def test_subset_simulations_converged_is_a_python_bool():
+    """A numpy bool printed as np.True_ in a result's repr, and failed `is True`."""
+    g = lambda U: 3.0 - U[:, 0]  # noqa: E731
+    done = subset.subset_simulation(g, 2, seed=np.random.SeedSequence(1), n_per_level=500)
+    stopped = subset.subset_simulation(g, 2, seed=np.random.SeedSequence(1), n_per_level=500,
+                                       max_levels=1)
+    assert done.converged is True and stopped.converged is False

@@ -122,7 +122,7 @@ def subset_simulation(g_u, d, *, seed, n_per_level=10_000, p0=0.1, max_levels=20
             thresholds.append(0.0)
             cov2 += _level_cov2(p_last, n_per_level, hits_prev, G <= 0)
             p_f = float(np.prod(probs[:-1]) * p_last) if probs[:-1] else p_last
-            done = b <= 0
+            done = bool(b <= 0)
             msg = (f"{level + 1} levels" if done else
                    f"stopped at {max_levels} levels before reaching g <= 0")
             return SubsetResult(p_f, float(np.sqrt(cov2)) if p_last > 0 else np.inf,
