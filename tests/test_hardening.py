@@ -321,15 +321,15 @@ def test_spin_gain_of_an_overflowing_twin_is_nan_not_minus_one():
 def test_spin_gain_with_two_depths_but_no_finite_ratio_gets_the_status(monkeypatch):
     from spart_uq.numerics.rows import NON_FINITE
     from spart_uq.probability import gain
-    real = gain.simulate
+    real = gain.simulate_arrays
 
     def twin_at_zero(inputs, **options):   # a twin that stops at once: G = L/0
         out = real(inputs, **options)
         if options.get("spin") == "none":
-            out["L_tot"] = 0.0
+            out["L_tot"] = np.zeros_like(out["L_tot"])
         return out
 
-    monkeypatch.setattr(gain, "simulate", twin_at_zero)
+    monkeypatch.setattr(gain, "simulate_arrays", twin_at_zero)
     g = gain.spin_gain({"F0": [30000.0]})
     assert np.isnan(g.G[0]) and g.status[0] == NON_FINITE
 
