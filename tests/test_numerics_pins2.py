@@ -25,6 +25,8 @@ def test_series_of_one_index_give_that_index():
                     "F0": 26000.0, "B": 11.5})
     np.testing.assert_array_equal(out["L_tot"].to_numpy(), ref["L_tot"].to_numpy())
     assert simulate({"M0": np.array([300.0, 450.0])}).index.equals(pd.RangeIndex(2))
+    one = simulate({"M0": pd.Series([300.0, 450.0], index=["a", "b"]), "V_ent": [300.0, 320.0]})
+    pd.testing.assert_index_equal(one.index, pd.Index(["a", "b"]))       # one Series alone
 
 
 @pytest.mark.parametrize("third", [False, True])
@@ -51,3 +53,17 @@ def test_legendre_gauss_is_numpy_s_leggauss_in_order(s):
     assert (np.diff(x) > 0).all()                     # ascending, as numpy's
     np.testing.assert_allclose(x, ref_x, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(w, ref_w, rtol=1e-13)
+
+
+def test_log1p_ratio_at_0_and_minus_1_without_a_warning():
+    import warnings
+
+    from spart_uq.numerics.integrate import log1p_ratio
+    z = np.array([0.0, -1.0, 1e-300, -0.5, 3.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = log1p_ratio(z)                   # 0/0 at 0 (the limit, 1); log(0) at -1
+    np.testing.assert_allclose(out, [1.0, np.inf, 1.0, -2 * np.log(0.5), np.log(4.0) / 3],
+                               rtol=1e-15)
+    assert log1p_ratio(np.array([0, 3])).dtype == np.float64          # integers
+    np.testing.assert_allclose(log1p_ratio([0, 3]), [1.0, np.log(4.0) / 3], rtol=1e-15)
