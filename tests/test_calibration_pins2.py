@@ -1,11 +1,13 @@
-"""The calibration's posterior and sampler start, pinned where the first pins left survivors.
+"""The calibration's posterior and sampler, pinned where the first pins left survivors.
 
 Written from mutation testing (docs/mutation.md, fourth session, target
 ``calibration``): every refusal of :func:`~spart_uq.probability.calibration.make_problem`
 compared whole; the problem it builds; ``log_prior`` and ``LogPosterior.log_prior``
 at the ends of each support and input range; ``predict`` with nothing varying
-between tests; the sampler's start (the polish, the Laplace covariance, the ball)
-against their definitions on small problems.
+between tests; the likelihood's bad cells; the checkpoint and a resumed chain; the
+sampler's start (the polish, the Laplace covariance, the ball), burn-in, tau, the
+convergence rule at its thresholds and the bar, against their definitions on small
+problems.
 """
 from __future__ import annotations
 
