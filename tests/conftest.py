@@ -40,6 +40,7 @@ CLI_TIMEOUT_S = 600
 #: by its entry here.  Chosen from mutmut's per-test timings (docs/testing.md).
 QUICK = {
     "test_chunk_table.py": (),
+    "test_fork_memory.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),

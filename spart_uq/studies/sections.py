@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+import pyarrow as pa  # noqa: E402
 
 from . import figures as fg  # noqa: E402
 from . import findings as fd  # noqa: E402
@@ -83,6 +84,9 @@ def drawn_together(processes):
         for job in jobs:
             _draw(job)
         return
+    # Arrow's allocator (mimalloc) keeps the pages the analysis freed (a 10^7-run
+    # study's columns, about 160 MB); a forked child counts them in its memory too
+    pa.default_memory_pool().release_unused()
     context = mp.get_context("fork")
     _forked[:] = [jobs, context.Value("i", 0)]   # inherited by the children, not pickled
     try:
