@@ -55,10 +55,21 @@ def spin_gain(inputs, *, twin_drag="poncelet", thrust_loss=False, spinup_speed_l
     """
     arrays, index = spin_gain_arrays(inputs, twin_drag=twin_drag, thrust_loss=thrust_loss,
                                      spinup_speed_loss=spinup_speed_loss, **simulate_options)
+    return as_frame(arrays, index)
+
+
+#: the columns of :func:`spin_gain_arrays` (and of a study's chunk) that hold status
+#: codes into :data:`~spart_uq.numerics.mission.STATUS`
+STATUS_COLUMNS = ("twin_status", "status")
+
+
+def as_frame(arrays, index=None):
+    """The DataFrame of arrays as :func:`spin_gain_arrays` (or ``simulate_arrays``) gives
+    them, name -> (n,) array: the :data:`STATUS_COLUMNS` as categoricals of their codes."""
     categories = list(STATUS)
-    columns = {k: (pd.Categorical.from_codes(v, categories=categories)
-                   if k in ("twin_status", "status") else v) for k, v in arrays.items()}
-    return pd.DataFrame(columns, index=index)
+    return pd.DataFrame({k: (pd.Categorical.from_codes(v, categories=categories)
+                             if k in STATUS_COLUMNS else v) for k, v in arrays.items()},
+                        index=index)
 
 
 def spin_gain_arrays(inputs, *, twin_drag="poncelet", thrust_loss=False,

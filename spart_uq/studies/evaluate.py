@@ -10,7 +10,7 @@ from .. import model
 from ..numerics import simulate
 from ..numerics.mission import STATUS
 from ..numerics.simulate import simulate_arrays
-from ..probability.gain import GAS_INPUTS, spin_gain, spin_gain_arrays
+from ..probability.gain import GAS_INPUTS, as_frame, spin_gain, spin_gain_arrays
 from ..probability.sampling import random_rows
 
 
@@ -83,10 +83,10 @@ class Evaluator:
 
     def __call__(self, i):
         """Chunk i: a DataFrame with run, scenario, u_<input> (designs), <input>, outputs."""
-        if self.test_model == "ishigami" or self.columns:
+        if self._by_frame:
             return pd.concat([self._evaluate(s_idx, sel, u) for s_idx, sel, u in self._parts(i)],
                              ignore_index=True)
-        return _frame(self._arrays(i))
+        return as_frame(self._arrays(i))
 
     def table(self, i):
         """Chunk i as a pyarrow Table: ``pa.Table.from_pandas(self(i), preserve_index=False)``,
@@ -95,13 +95,19 @@ class Evaluator:
         time besides the model (docs/benchmarks.md, "The 10⁷-run command's bound")."""
         import pyarrow as pa
 
-        if self.test_model == "ishigami" or self.columns:
+        if self._by_frame:
             return pa.Table.from_pandas(self(i), preserve_index=False)
         arrays = self._arrays(i)
-        schema = pa.Schema.from_pandas(_frame({k: v[:0] for k, v in arrays.items()}),
+        schema = pa.Schema.from_pandas(as_frame({k: v[:0] for k, v in arrays.items()}),
                                        preserve_index=False)
         return pa.Table.from_arrays([_arrow(schema.field(k).type, v) for k, v in arrays.items()],
                                     schema=schema)
+
+    @property
+    def _by_frame(self):
+        """Whether a chunk is made as a DataFrame (the test model's own status column,
+        and the ``columns`` chunks' statuses as text), not from the solver's arrays."""
+        return self.test_model == "ishigami" or bool(self.columns)
 
     def _parts(self, i):
         """(scenario, runs, unit rows) of each scenario that chunk ``i`` spans."""
@@ -128,7 +134,7 @@ class Evaluator:
             for e in self.events:
                 res[e.name] = e.indicator(res[e.output].to_numpy())
             return res
-        return _frame(self._output_arrays(s_idx, values))
+        return as_frame(self._output_arrays(s_idx, values))
 
     def _output_arrays(self, s_idx, values):
         scen = {k: v for k, v in self.scenarios[s_idx].items() if k != "row"}
@@ -178,17 +184,6 @@ class Evaluator:
                                      else res[c].to_numpy()) for c in self.columns})
         head = pd.DataFrame(self._head(s_idx, runs, u, values))
         return pd.concat([head, res.reset_index(drop=True)], axis=1)
-
-
-#: the columns of a chunk that hold status codes (categories :data:`STATUS`)
-STATUS_COLUMNS = ("status", "twin_status")
-
-
-def _frame(arrays):
-    """The DataFrame of a chunk's (or a model call's) arrays: statuses categorical."""
-    categories = list(STATUS)
-    return pd.DataFrame({k: (pd.Categorical.from_codes(v, categories=categories)
-                             if k in STATUS_COLUMNS else v) for k, v in arrays.items()})
 
 
 def _arrow(kind, values):
