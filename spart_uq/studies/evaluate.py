@@ -91,8 +91,8 @@ class Evaluator:
     def table(self, i):
         """Chunk i as a pyarrow Table: ``pa.Table.from_pandas(self(i), preserve_index=False)``,
         its schema and pandas metadata included (so the same parquet bytes), made from
-        the solver's arrays without the DataFrame, which cost a quarter of a chunk's
-        time besides the model (docs/benchmarks.md, "The 10⁷-run command's bound")."""
+        the solver's arrays without the DataFrame, which a worker would otherwise build
+        and convert for every chunk (docs/benchmarks.md, "The 10⁷-run command's bound")."""
         import pyarrow as pa
 
         if self._by_frame:

@@ -84,8 +84,8 @@ def drawn_together(processes):
         for job in jobs:
             _draw(job)
         return
-    # Arrow's allocator (mimalloc) keeps the pages the analysis freed (a 10^7-run
-    # study's columns, about 160 MB); a forked child counts them in its memory too
+    # Arrow's allocator (mimalloc) keeps the pages the analysis freed (a large study's
+    # columns) for reuse; a forked child would count them in its memory too
     pa.default_memory_pool().release_unused()
     context = mp.get_context("fork")
     _forked[:] = [jobs, context.Value("i", 0)]   # inherited by the children, not pickled
