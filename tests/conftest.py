@@ -47,6 +47,7 @@ QUICK = {
     "test_config_pins.py": (),
     "test_analysis_pins.py": (),
     "test_gain_pins.py": (),
+    "test_gain_pins2.py": (),
     "test_spin_down_pins.py": (),
     "test_rows_pins.py": (),
     "test_sobol_analysis_pins.py": (),
