@@ -57,6 +57,7 @@ QUICK = {
     "test_numerics_pins.py": (),
     "test_numerics_pins2.py": (),
     "test_numerics_pins3.py": (),
+    "test_thrust_pins.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),

@@ -1,0 +1,325 @@
+"""The fixed-thrust engine's numbers, pinned (docs/mutation.md, fifth session, thrust.py).
+
+``numerics/thrust.py`` is the constant_thrust engine and the climb to V_opt of a
+slow entry.  The mission tests reach it through whole missions at the 1e-6 accuracy
+contract, and some of its code not at all: the kinked RK4 fallback
+(``_burn_thrust_rk``) runs only where a row takes more than ``MAX_SWITCHES`` passes
+through its regimes, and the falling crossing of ``_thrust_until`` is called by no
+mission.  Here each function is called on small blocks of rows that go down its
+paths (collocation and RK4 rows mixed, a stall in soil the thrust cannot hold, a
+spin that stops or restarts, a climb that never reaches V_opt) and its results are
+compared with stored numbers, ``tests/golden/thrust_pins.json``, at rtol 1e-12 (the
+ulps numpy's exp and log may differ by between CPUs), integers and masks exactly.
+Beside them, checks against definitions: the collocation burn against RK4 at the
+accuracy contract, and the fallback's rows against ``_burn_thrust_rk`` itself.
+
+The stored numbers are the current code's (2026-12-18): ``python
+tests/test_thrust_pins.py`` records them again.  A deliberate change of the engine
+that moves them records them in the same commit and says why.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spart_uq import simulate
+from spart_uq.numerics import switching as sw
+from spart_uq.numerics import thrust as th
+from spart_uq.numerics.rows import Rows, State
+from spart_uq.numerics.simulate import _broadcast, _check_options, _derive, _v_opt
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "thrust_pins.json"
+GOLD = dict(rtol=1e-12, atol=1e-300)
+SPINS = ["none", "constant", "routh", "dynamic"]
+
+#: rows of one burn from V_opt (or the speed given): nominal; soil the thrust cannot
+#: hold at rest (a stall within the burn); strengthening soil (RK4); strengthening and a
+#: strong spin motor; 0.5 kg of propellant; a slowing after a long burn; a slow start
+#: below V_opt; a start at rest that the thrust moves; a start at rest that it cannot
+#: move; the same with a spin motor that beats the friction (mu0 0.02) at rest
+#: (dynamic: the spin rises while the penetrator is held)
+BURN = dict(alpha=[0, 0, 0.01, 0.03, 0, 0, 0, 0, 0, 0],
+            F0=[27514.68, 120000, 27514.68, 27514.68, 27514.68, 55000, 27514.68, 27514.68,
+                70000, 70000],
+            M_ch=[18, 18, 18, 18, 0.5, 40, 18, 18, 18, 18],
+            k_rot=[0.03, 0.03, 0.03, 0.2, 0.03, 0.03, 0.03, 0.03, 0.03, 0.2],
+            omega0=[350, 350, 350, 350, 350, 350, 100, 0, 0, 100],
+            mu0=[0.2] * 9 + [0.02])
+BURN_V = [None, None, None, None, None, None, 20.0, 0.0, 0.0, 0.0]   # None: V_opt
+
+#: rows entering below V_opt (the matched engine climbs at full thrust R): a slow
+#: entry; one from almost rest; one in strengthening soil; one whose propellant ends
+#: before V_opt; one whose thrust cannot overcome the drag below V_opt; a spin of
+#: little inertia's worth (a high friction, the dynamic spin stops on the way)
+CLIMB = dict(V_ent=[30.0, 2.0, 20.0, 40.0, 30.0, 25.0],
+             alpha=[0, 0, 0.02, 0, 0, 0],
+             M_ch=[18, 18, 18, 0.3, 18, 18],
+             R=[50300, 50300, 50300, 50300, 26000, 50300],
+             mu0=[0.2, 0.2, 0.2, 0.2, 0.2, 0.6],
+             omega0=[350, 350, 350, 350, 350, 60])
+
+#: whole missions of the constant_thrust engine, one block per spin law: the BURN
+#: soils entered fast, and slower entries (ignition at entry below V_opt)
+MISSION = dict(V_ent=[280.2, 280.2, 280.2, 280.2, 280.2, 280.2, 30.0, 5.0, 60.0, 10.0],
+               **{k: v for k, v in BURN.items() if k != "omega0"},
+               omega0=[350, 350, 350, 350, 350, 350, 100, 0, 350, 100])
+
+
+def rows(spin, **kw):
+    """(law, Rows) as ``simulate`` builds them (nominal values filled in, g sin(theta),
+    V_opt by the Poncelet rule)."""
+    law, rule = _check_options(spin, "constant_thrust", "poncelet", True, 1000)
+    cols, n, _ = _broadcast(kw)
+    _derive(cols, law)
+    P = Rows({k: np.broadcast_to(v, (n,)).astype(float) for k, v in cols.items()})
+    P["V_opt"] = _v_opt(law, rule, P)
+    return law, P
+
+
+def start(P, V=None):
+    """The state at ignition: depth and time 0, speed V (None: V_opt), the row's omega0."""
+    n = P.F0.shape[0]
+    V = P.V_opt if V is None else np.array([P.V_opt[i] if v is None else v
+                                             for i, v in enumerate(V)], float)
+    return State(np.array(V, float), np.zeros(n), np.zeros(n), np.array(P.omega0, float))
+
+
+def burn_time(P):
+    return P.M_ch * P.I_sp / P.R
+
+
+def state_dict(st):
+    return {"V": st.V, "t": st.t, "x": st.x, "omega": st.omega}
+
+
+# --------------------------------------------------------------------------
+# The computations pinned: name -> function of the spin law giving {key: array}
+# --------------------------------------------------------------------------
+
+def burn_collocation_or_rk4(spin):
+    law, P = rows(spin, **BURN)
+    return state_dict(th.burn_thrust(law, P, start(P, BURN_V), P.M0, burn_time(P)))
+
+
+def burn_rk4(spin):
+    law, P = rows(spin, **BURN)
+    return state_dict(th._burn_thrust_rk4(law, P, start(P, BURN_V), P.M0, burn_time(P)))
+
+
+def burn_kinked(spin):
+    law, P = rows(spin, **BURN)
+    out = {}
+    for n in (16, 128):
+        st = th._burn_thrust_rk(law, P, start(P, BURN_V), P.M0, burn_time(P), n)
+        out.update({f"{k}{n}": v for k, v in state_dict(st).items()})
+    return out
+
+
+def counts(spin):
+    law, P = rows(spin, **BURN)
+    st, T = start(P, BURN_V), burn_time(P)
+    out = {"steps": th._thrust_steps(law, P, st, P.M0, T),
+           "stall_time": th._stall_time(law, P, st, P.M0),
+           "rest_force": th._rest_force(law, P, P.M0, st.omega, st.x + 3.0),
+           "collocation_rows": th.collocation_rows(law, P, P.M0, T, st.V, st.omega),
+           "brakes": th._spin_brakes_under_thrust(law, P, P.M0, st.omega)}
+    if spin == "dynamic":
+        out["spin_steps"] = th._thrust_spin_steps(law, P, st, P.M0, T)
+    acc, dw = th._thrust_rates(law, P, P.M0, st.t, st.t + 0.25, st.V, st.x + 1.0,
+                               st.omega - 120.0)
+    acc0, dw0 = th._thrust_rates(law, P, P.M0, st.t, st.t + 0.25, st.V, st.x + 1.0,
+                                 st.omega - 120.0, hold=False)
+    out.update(acc=acc, dw=dw, acc_free=acc0, dw_free=dw0)
+    return out
+
+
+def climb(spin):
+    law, P = rows(spin, **CLIMB)
+    n = P.F0.shape[0]
+    st = State(P.V_ent.copy(), np.zeros(n), np.zeros(n), np.array(P.omega0, float))
+    out, M, ok = th.climb(law, P, st, P.M0.copy())
+    return dict(state_dict(out), M=M, ok=ok)
+
+
+def until_falling(spin):
+    """The speed's fall to a target below it (no mission calls it so): from 70 m/s down
+    to 55, to 50 (reached later), and to 20 (below the terminal speed: not reached)."""
+    law, P = rows(spin, F0=[27514.68] * 3, omega0=[350.0] * 3)
+    st = State(np.full(3, 70.0), np.zeros(3), np.zeros(3), np.array(P.omega0, float))
+    s1, M, ok = th._thrust_until(law, P, st, P.M0.copy(), burn_time(P), 64,
+                                 np.array([55.0, 50.0, 20.0]), rising=False)
+    return dict(state_dict(s1), M=M, ok=ok)
+
+
+def spin_down(spin):
+    """Dynamic spin that friction brakes under the thrust: taken to its stop (rows 0-2),
+    one whose spin outlasts the burn (3), one at rest (4: unchanged)."""
+    law, P = rows(spin, mu0=[0.6, 0.4, 0.9, 0.2, 0.6], omega0=[60.0, 30.0, 200.0, 350.0, 60.0],
+                  alpha=[0.0, 0.01, 0.0, 0.0, 0.0])
+    st = start(P, [None, None, None, None, 0.0])
+    s1, M, T, peak = th._thrust_spin_down(law, P, st, P.M0.copy(), burn_time(P))
+    return dict(state_dict(s1), M=M, T=T, peak=peak)
+
+
+def missions(spin):
+    out = simulate(pd.DataFrame(MISSION), spin=spin, engine="constant_thrust")
+    res = {k: out[k].to_numpy() for k in out.columns if k != "status"}
+    res["status"] = np.array([str(s) for s in out["status"]])
+    return res
+
+
+def climbs(spin):
+    out = simulate(pd.DataFrame(CLIMB), spin=spin, engine="matched")
+    res = {k: out[k].to_numpy() for k in out.columns if k != "status"}
+    res["status"] = np.array([str(s) for s in out["status"]])
+    return res
+
+
+CASES = {f.__name__: f for f in (burn_collocation_or_rk4, burn_rk4, burn_kinked, counts,
+                                 climb, until_falling, missions, climbs)}
+DYNAMIC_ONLY = {"spin_down": spin_down}
+
+
+def _ids():
+    return [(name, spin) for name in CASES for spin in SPINS] + [
+        (name, "dynamic") for name in DYNAMIC_ONLY]
+
+
+def _compute(name, spin):
+    return {**CASES, **DYNAMIC_ONLY}[name](spin)
+
+
+def _stored():
+    return json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+
+
+def _compare(got, want):
+    assert sorted(got) == sorted(want)
+    for k, w in want.items():
+        g = np.asarray(got[k])
+        if g.dtype.kind in "biuU":
+            assert g.dtype.kind == {"b": "b", "i": "i", "u": "i", "U": "U"}[g.dtype.kind]
+            assert g.tolist() == w, k
+        else:
+            np.testing.assert_allclose(g, np.array(w, dtype=float), err_msg=k, **GOLD)
+
+
+@pytest.mark.parametrize("name,spin", _ids(), ids=lambda x: x)
+def test_the_stored_numbers(name, spin):
+    want = _stored().get(f"{name}-{spin}")
+    assert want is not None, f"{GOLDEN} lacks {name}-{spin}: python tests/test_thrust_pins.py"
+    _compare(_compute(name, spin), want)
+
+
+# --------------------------------------------------------------------------
+# Checks against definitions
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("spin", ["none", "constant", "routh"])
+def test_the_collocation_rows_are_the_rk4_burn_within_the_contract(spin):
+    law, P = rows(spin, **BURN)
+    st, T = start(P, BURN_V), burn_time(P)
+    smooth = th.collocation_rows(law, P, P.M0, T, st.V, st.omega)
+    assert smooth.sum() >= 3 and not smooth.all()
+    a = th.burn_thrust(law, P, st, P.M0, T)
+    b = th._burn_thrust_rk4(law, P, st, P.M0, T)
+    for f in ("V", "x"):
+        np.testing.assert_allclose(getattr(a, f)[smooth], getattr(b, f)[smooth], rtol=1e-6)
+        # the other rows are RK4's, bit for bit
+        np.testing.assert_array_equal(getattr(a, f)[~smooth], getattr(b, f)[~smooth])
+    np.testing.assert_array_equal(a.t, T)
+
+
+def test_collocation_off_sends_every_row_to_rk4(monkeypatch):
+    law, P = rows("constant", **BURN)
+    st, T = start(P, BURN_V), burn_time(P)
+    monkeypatch.setattr(th, "USE_COLLOCATION", False)
+    mask = th.collocation_rows(law, P, P.M0, T, st.V, st.omega)
+    assert mask.dtype == bool and mask.shape == (10,) and not mask.any()
+    a = th.burn_thrust(law, P, st, P.M0, T)
+    b = th._burn_thrust_rk4(law, P, st, P.M0, T)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("spin", ["none", "dynamic"])
+def test_rows_past_max_switches_take_the_kinked_rk4(monkeypatch, spin):
+    """With one pass allowed, the rows that stall (or whose spin stops) are not done by
+    the switching burn: each is ``_burn_thrust_rk`` at its own step count, alone."""
+    law, P = rows(spin, **BURN)
+    st, T = start(P, BURN_V), burn_time(P)
+    if spin == "dynamic":
+        st, M0, T, _ = th._thrust_spin_down(law, P, st, P.M0, T)
+    else:
+        M0 = P.M0
+    steps = th._thrust_steps(law, P, st, M0, T)
+    full, done_full = th._thrust_switching(law, P, st, M0, T, steps)
+    monkeypatch.setattr(sw, "MAX_SWITCHES", 1)
+    _, done = th._thrust_switching(law, P, st, M0, T, steps)
+    assert done_full.all() and not done.all() and done.any()
+    got = th._burn_thrust_rk4(law, *((P, st, M0, T) if spin != "dynamic" else
+                                    (P, start(P, BURN_V), P.M0, burn_time(P))))
+    for i in range(10):
+        if done[i]:
+            want = full.take([i])
+        else:
+            want = th._burn_thrust_rk(law, P.take([i]), st.take([i]), M0[[i]], T[[i]],
+                                      int(steps[i]))
+        for f in ("V", "t", "x", "omega"):
+            assert getattr(got, f)[i] == getattr(want, f)[0], (i, f)
+
+
+def test_a_spin_that_friction_cannot_brake_is_returned_unchanged():
+    law, P = rows("dynamic", k_rot=[0.2, 0.2], omega0=[350.0, 0.0])
+    st = start(P)
+    s1, M, T, peak = th._thrust_spin_down(law, P, st, P.M0, burn_time(P))
+    assert s1 is st and M is P.M0
+    np.testing.assert_array_equal(T, burn_time(P))
+    np.testing.assert_array_equal(peak, P.V_opt)
+    assert peak is not st.V
+
+
+def test_the_step_counts_follow_their_rule():
+    """``_thrust_steps`` against its docstring's rule written out, on the BURN rows and
+    a row of 1e9 s of burn (the cap)."""
+    law, P = rows("none", **dict(BURN, M_ch=BURN["M_ch"][:9] + [1e6]))
+    st, T = start(P, BURN_V), burn_time(P)
+    push = (1.0 - P.k_rot) * P.R + P.M0 * P.gs - P.F0
+    V = np.maximum(np.maximum(st.V, P.V_opt), 1.0)
+    V = np.maximum(V, np.minimum(np.sqrt(np.maximum(push, 0) / P.B), 2 * V))
+    A = 2.0 - np.exp(-P.alpha * (st.x + V * T))
+    want = np.maximum(th.N_THRUST * T / (4 * P.M0 / (2 * P.B * A * V)), th.N_THRUST)
+    want = np.maximum(want, P.alpha * V * T / th.THRUST_ALPHA_DX)
+    want = np.maximum(want, th.N_STALL * T / th._stall_time(law, P, st, P.M0))
+    rule = np.minimum(2 ** np.ceil(np.log2(want)), th.MAX_THRUST_STEPS)
+    got = th._thrust_steps(law, P, st, P.M0, T)
+    assert got.dtype.kind == "i"
+    np.testing.assert_array_equal(got, rule)
+    assert got[-1] == th.MAX_THRUST_STEPS and len(set(got.tolist())) >= 4
+
+
+def test_a_row_after_a_failed_coast_takes_one_step():
+    law, P = rows("none", F0=[27514.68, 27514.68])
+    st = start(P)
+    st.x[1] = -np.inf     # a row the soil could not stop before ignition
+    with np.errstate(invalid="ignore"):   # as simulate calls it
+        steps = th._thrust_steps(law, P, st, P.M0, burn_time(P))
+    assert steps.tolist() == [32, 1]
+
+
+def record():
+    """Rewrite tests/golden/thrust_pins.json from the current code."""
+    out = {}
+    for name, spin in _ids():
+        res = _compute(name, spin)
+        out[f"{name}-{spin}"] = {k: np.asarray(v).tolist() for k, v in res.items()}
+    GOLDEN.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {GOLDEN}: {len(out)} cases")
+
+
+if __name__ == "__main__":
+    sys.exit(record())
