@@ -5,12 +5,15 @@
 
 A worker's chunk is: draw the rows and compute the missions (the model's two
 solves, spinning SPART and twin, timed inside ``simulate``), build the table
-(pandas), convert it to Arrow, encode it as parquet, hash it (SHA-256, the
-sidecar's checksum) and write it to a file in the output's file system.  Each
+(Arrow), mark its columns required (``store.required_columns``), encode it as
+parquet, hash it (SHA-256, the sidecar's checksum) and write it to a file in
+the output's file system.  Each
 step is timed on the same chunks, one process, after a first chunk that warms
 the kernels; the median over ``--chunks`` chunks is printed with its share.
-The baseline measured beside it: the same chunk as a DataFrame converted with
-``pa.Table.from_pandas`` (the path before ``Evaluator.table``).
+The baselines measured beside it: the same chunk as a DataFrame converted with
+``pa.Table.from_pandas`` (the path before ``Evaluator.table``), and the chunk's
+parquet encoded and read back with its columns left optional (before
+``store.required_columns``).
 
 The whole command's bound then follows (Amdahl): with ``c`` seconds of a
 chunk, ``n`` chunks and ``j`` workers, the model phase takes at least
@@ -76,10 +79,19 @@ def chunk_budget(study_path, n_chunks):
                 # pools did before Evaluator.table)
                 _timed(timings, "frame path", lambda: pa.Table.from_pandas(
                     ev(i), preserve_index=False))
-                sink = pa.BufferOutputStream()
-                _timed(timings, "parquet encode", pq.write_table, arrow, sink,
-                       **store.parquet_options(arrow.schema))
-                data = sink.getvalue()
+                # the baseline: the table's columns left optional, as before
+                # store.required_columns; the two alternated, as the reads below
+                sink, optional = pa.BufferOutputStream(), pa.BufferOutputStream()
+                encodes = [("parquet encode", sink, store.required_columns),
+                           ("optional encode", optional, lambda t: t)]
+                for key, out, prepare in encodes[::1 if i % 2 else -1]:
+                    _timed(timings, key, lambda: pq.write_table(
+                        prepare(arrow), out, **store.parquet_options(arrow.schema)))
+                data, optional = sink.getvalue(), optional.getvalue()
+                # alternated, so that neither read always comes first to fresh memory
+                reads = [("read back", data), ("optional read", optional)]
+                for key, buf in reads[::1 if i % 2 else -1]:
+                    _timed(timings, key, pq.read_table, pa.BufferReader(buf))
                 _timed(timings, "sha256", lambda: hashlib.sha256(data).hexdigest())
                 path = Path(tmp) / f"chunk_{i}.parquet"
                 _timed(timings, "file write", path.write_bytes, data)
@@ -91,7 +103,9 @@ def chunk_budget(study_path, n_chunks):
     med["rest of the task"] = med.pop("task") - med["model solves"]
     med.pop("solve")
     return ({k: med[k] for k in STEPS}, ev.n_chunks, len(chunks), len(data),
-            (frame_path, med["rest of the task"]))
+            (frame_path, med["rest of the task"]),
+            {k: med[k] for k in ("optional encode", "parquet encode", "optional read",
+                                 "read back")})
 
 
 def serial_phases(report):
@@ -108,7 +122,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2, help="workers of the bound (default 2)")
     ap.add_argument("--report", help="report.md of a run of the study, for the serial phases")
     a = ap.parse_args(argv)
-    budget, n, timed, size, (frame_rest, arrow_rest) = chunk_budget(a.study, a.chunks)
+    budget, n, timed, size, (frame_rest, arrow_rest), req = chunk_budget(a.study, a.chunks)
     per_chunk = sum(budget.values())
     print(f"{Path(a.study).name}: {n} chunks, {size / 1e6:.1f} MB each as parquet; "
           f"median of {timed} chunk(s), one process")
@@ -119,6 +133,11 @@ def main(argv=None):
     print(f"the task besides the solves: {1e3 * arrow_rest:.1f} ms to an Arrow table "
           f"(Evaluator.table) against {1e3 * frame_rest:.1f} ms by a DataFrame and "
           f"from_pandas, the baseline: {arrow_rest / frame_rest:.2f}x")
+    print(f"parquet encoding with required columns (store.required_columns): "
+          f"{1e3 * req['parquet encode']:.1f} ms against {1e3 * req['optional encode']:.1f} ms "
+          f"with optional ones, the baseline: {req['parquet encode'] / req['optional encode']:.2f}x; "
+          f"reading the chunk back (the analysis's reads): {1e3 * req['read back']:.1f} ms against "
+          f"{1e3 * req['optional read']:.1f} ms, {req['read back'] / req['optional read']:.2f}x")
     print(f"the base variant's model phase at least {n * per_chunk / a.jobs:.2f} s on {a.jobs} workers "
           f"({n * per_chunk:.2f} s of worker time)")
     if a.report:

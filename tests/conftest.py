@@ -41,6 +41,7 @@ CLI_TIMEOUT_S = 600
 QUICK = {
     "test_chunk_table.py": (),
     "test_fork_memory.py": (),
+    "test_required_columns.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),

@@ -89,7 +89,9 @@ def read_chunks(
     paths = _complete_paths(out_dir, n_chunks)
     wanted = _check_columns(columns)
     tables = [_read_table(path, wanted, verify=verify) for path in paths]
-    return pa.concat_tables(tables).to_pandas()
+    # a folder resumed across versions may mix chunks whose columns are optional
+    # with chunks whose columns are required (store.required_columns): unify them
+    return pa.concat_tables(tables, promote_options="default").to_pandas()
 
 
 def _complete_paths(out_dir: str | os.PathLike, n_chunks: int) -> list[Path]:

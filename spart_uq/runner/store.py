@@ -207,12 +207,31 @@ def chunk_table(task, i: int):
 
 
 def _arrow_table(table, i):
-    if isinstance(table, pa.Table):
-        return table
-    if not isinstance(table, pd.DataFrame):
+    if isinstance(table, pd.DataFrame):
+        table = pa.Table.from_pandas(table, preserve_index=False)
+    elif not isinstance(table, pa.Table):
         raise TypeError(f"task({i}) returned {type(table).__name__}; expected a "
                         "pandas.DataFrame or a pyarrow.Table")
-    return pa.Table.from_pandas(table, preserve_index=False)
+    return required_columns(table)
+
+
+def required_columns(table: pa.Table) -> pa.Table:
+    """``table`` with each column that holds no null marked required (``not null``).
+
+    Parquet stores a definition level beside every value of an optional column,
+    and a reader decodes them all: for a chunk's float columns, which never hold
+    a null (the solver's NaN is a value; ``from_pandas`` makes it a null, and such a
+    column stays optional), that is about a third of their encoding and of
+    reading them back (docs/benchmarks.md, session 5).  The values, and the
+    DataFrame pandas reads, are unchanged; no data is copied.
+    """
+    loose = [f.nullable and column.null_count == 0
+             for f, column in zip(table.schema, table.columns)]
+    if not any(loose):
+        return table
+    fields = [f.with_nullable(False) if free else f for f, free in zip(table.schema, loose)]
+    return pa.Table.from_arrays(table.columns,
+                                schema=pa.schema(fields, metadata=table.schema.metadata))
 
 
 def parquet_options(schema):

@@ -92,7 +92,9 @@ class Evaluator:
         """Chunk i as a pyarrow Table: ``pa.Table.from_pandas(self(i), preserve_index=False)``,
         its schema and pandas metadata included (so the same parquet bytes), made from
         the solver's arrays without the DataFrame, which a worker would otherwise build
-        and convert for every chunk (docs/benchmarks.md, "The 10⁷-run command's bound")."""
+        and convert for every chunk (docs/benchmarks.md, "The 10⁷-run command's bound").
+        One difference: a NaN stays a float value, where ``from_pandas`` makes it a
+        null; pandas reads both back as NaN."""
         import pyarrow as pa
 
         if self._by_frame:
