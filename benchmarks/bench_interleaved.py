@@ -46,8 +46,13 @@ def main():
     ap.add_argument("study", help="study file, relative to each tree")
     ap.add_argument("--against", required=True, help="the other source tree")
     ap.add_argument("--repeat", type=int, default=4)
-    ap.add_argument("extra", nargs="*", help="options of spart-uq run (after --)")
-    args = ap.parse_args()
+    argv = sys.argv[1:]
+    # split at "--" by hand: argparse gives the study's positional and a trailing
+    # nargs="*" one their values together, before the options, so "-- --jobs 2"
+    # after the options was refused
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args = ap.parse_args(argv[:cut])
+    args.extra = argv[cut + 1:]
     trees = {"this": HERE, "other": Path(args.against).resolve()}
     times, probes = {k: [] for k in trees}, []
     with tempfile.TemporaryDirectory() as d:
