@@ -38,19 +38,47 @@ def sobol_design(names, N, *, second_order, seed, replicates=1, groups=None):
     design of R = 1.  ``groups`` (one group name per input, SALib's
     ``problem['groups']``): a group's columns move together, and d in the row
     counts is the number of groups.
+
+    The points are those of ``SALib.sample.sobol.sample`` (scrambled, unit
+    bounds), bit for bit (tests/test_sobol_design.py): the same scrambled
+    Sobol' base sequence from scipy, crossed by whole-array selections where
+    SALib loops in Python over every row and column, which cost the flagship's
+    sampling phase about 0.4 s of the parent's time before any worker could
+    start (``benchmarks/bench_design.py``).
     """
-    from SALib.sample import sobol as salib_sobol
-    problem = unit_problem(names)
-    if groups is not None:
-        problem["groups"] = list(groups)
+    from scipy.stats import qmc
+    members = _group_members(list(names), groups)
 
     def one(r):
         key = (_SOBOL,) if r == 0 else (_SOBOL, r)
-        return salib_sobol.sample(problem, N, calc_second_order=second_order,
-                                  scramble=True, seed=_int_seed(seed, *key))
+        base = qmc.Sobol(d=2 * len(names), scramble=True,
+                         seed=_int_seed(seed, *key)).random(N)
+        return _saltelli(base, members, second_order)
     if replicates == 1:
         return one(0)
     return np.concatenate([one(r) for r in range(replicates)])
+
+
+def _group_members(names, groups):
+    """(g, d) bool: row k marks the inputs that move with group k, the groups in
+    their order of first appearance; one input per group without groups (as
+    SALib, also where every input is in one group or each in its own)."""
+    if not groups or list(groups) == names or len(set(groups)) == 1:
+        return np.eye(len(names), dtype=bool)
+    return np.array([[g == k for g in groups] for k in dict.fromkeys(groups)])
+
+
+def _saltelli(base, members, second_order):
+    """Saltelli's rows from a base sequence (N, 2d) = [A | B]: per base point A,
+    A with group k's columns from B for each k, with second order B with group
+    k's from A for each k, then B."""
+    d = members.shape[1]
+    A, B = base[:, :d], base[:, d:]
+    blocks = [A, *(np.where(m, B, A) for m in members)]
+    if second_order:
+        blocks += [np.where(m, A, B) for m in members]
+    blocks.append(B)
+    return np.stack(blocks, axis=1).reshape(-1, d)
 
 
 def morris_design(names, trajectories, *, levels, seed):
