@@ -421,7 +421,9 @@ def test_given_data_indices_are_salib_s_with_the_seeds_drawn_in_order():
     rng = np.random.default_rng(11)
     seeds = [int(rng.integers(1, 2**31 - 1)) for _ in range(3)]
     problem = {"num_vars": 2, "names": ["a", "b"], "bounds": [[0.0, 1.0]] * 2}
-    with warnings.catch_warnings():
+    # record=True: delta.analyze puts a "once" filter ahead of the "ignore" (SALib.s
+    # own warnings.simplefilter("once")), so its bias notice would reach pytest's summary
+    with warnings.catch_warnings(record=True):
         warnings.simplefilter("ignore")
         d = delta.analyze(problem, X, Y, num_resamples=4, conf_level=0.9, seed=seeds[0],
                           method="delta", print_to_console=False)
