@@ -421,7 +421,7 @@ def test_given_data_indices_are_salib_s_with_the_seeds_drawn_in_order():
     rng = np.random.default_rng(11)
     seeds = [int(rng.integers(1, 2**31 - 1)) for _ in range(3)]
     problem = {"num_vars": 2, "names": ["a", "b"], "bounds": [[0.0, 1.0]] * 2}
-    # record=True: delta.analyze puts a "once" filter ahead of the "ignore" (SALib.s
+    # record=True: delta.analyze puts a "once" filter ahead of the "ignore" (SALib's
     # own warnings.simplefilter("once")), so its bias notice would reach pytest's summary
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("ignore")
