@@ -74,7 +74,7 @@ TARGETS = {
     # (tests/test_store_pins.py covers in-process what they reach of store.py)
     "store": (["spart_uq/runner/store.py"],
               ["tests/test_runner.py", "tests/test_store_pins.py",
-               "tests/test_required_columns.py", "-k",
+               "tests/test_required_columns.py", "tests/test_store_pins2.py", "-k",
                "not dask and not loky and not worker and not killed_run and not cli_interrupted"
                " and not task_error and not on_chunk and not scheduler"]),
     "config": (["spart_uq/studies/config.py"],

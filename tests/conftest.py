@@ -42,6 +42,7 @@ QUICK = {
     "test_chunk_table.py": (),
     "test_fork_memory.py": (),
     "test_required_columns.py": (),
+    "test_store_pins2.py": (),
     "test_sobol_design.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
