@@ -41,27 +41,30 @@ SPINS = ["none", "constant", "routh", "dynamic"]
 #: hold at rest (a stall within the burn); strengthening soil (RK4); strengthening and a
 #: strong spin motor; 0.5 kg of propellant; a slowing after a long burn; a slow start
 #: below V_opt; a start at rest that the thrust moves; a start at rest that it cannot
-#: move; the same with a spin motor that beats the friction (mu0 0.02) at rest
-#: (dynamic: the spin rises while the penetrator is held)
+#: move; a start at rest under a spin motor that beats the friction (mu0 0.02) there
+#: (dynamic: the spin rises while the penetrator is held, and lowers the drag at rest
+#: until the thrust moves it)
 BURN = dict(alpha=[0, 0, 0.01, 0.03, 0, 0, 0, 0, 0, 0],
             F0=[27514.68, 120000, 27514.68, 27514.68, 27514.68, 55000, 27514.68, 27514.68,
-                70000, 70000],
+                70000, 52000],
             M_ch=[18, 18, 18, 18, 0.5, 40, 18, 18, 18, 18],
             k_rot=[0.03, 0.03, 0.03, 0.2, 0.03, 0.03, 0.03, 0.03, 0.03, 0.2],
             omega0=[350, 350, 350, 350, 350, 350, 100, 0, 0, 100],
             mu0=[0.2] * 9 + [0.02])
 BURN_V = [None, None, None, None, None, None, 20.0, 0.0, 0.0, 0.0]   # None: V_opt
 
-#: rows entering below V_opt (the matched engine climbs at full thrust R): a slow
+#: rows entering below V_opt (the matched engine climbs at full thrust R, here 80 kN
+#: where the nominal 50.3 kN leaves the Poncelet terminal speed below V_opt): a slow
 #: entry; one from almost rest; one in strengthening soil; one whose propellant ends
 #: before V_opt; one whose thrust cannot overcome the drag below V_opt; a spin of
-#: little inertia's worth (a high friction, the dynamic spin stops on the way)
-CLIMB = dict(V_ent=[30.0, 2.0, 20.0, 40.0, 30.0, 25.0],
-             alpha=[0, 0, 0.02, 0, 0, 0],
-             M_ch=[18, 18, 18, 0.3, 18, 18],
-             R=[50300, 50300, 50300, 50300, 26000, 50300],
-             mu0=[0.2, 0.2, 0.2, 0.2, 0.2, 0.6],
-             omega0=[350, 350, 350, 350, 350, 60])
+#: little inertia's worth (a high friction, the dynamic spin stops on the way); one
+#: from 0.2 m/s
+CLIMB = dict(V_ent=[30.0, 2.0, 20.0, 40.0, 30.0, 25.0, 0.2],
+             alpha=[0, 0, 0.02, 0, 0, 0, 0],
+             M_ch=[18, 18, 18, 0.3, 18, 18, 18],
+             R=[80000, 80000, 80000, 80000, 26000, 80000, 80000],
+             mu0=[0.2, 0.2, 0.2, 0.2, 0.2, 0.6, 0.2],
+             omega0=[350, 350, 350, 350, 350, 60, 350])
 
 #: whole missions of the constant_thrust engine, one block per spin law: the BURN
 #: soils entered fast, and slower entries (ignition at entry below V_opt)
@@ -111,12 +114,29 @@ def burn_rk4(spin):
     return state_dict(th._burn_thrust_rk4(law, P, start(P, BURN_V), P.M0, burn_time(P)))
 
 
+def creeping(spin):
+    """The BURN rows and one more, at rest where the thrust beats the drag by 0.5 M0
+    (a net acceleration of 0.5 m/s^2 at ignition: it moves, slowly); for Routh's law,
+    every other row with a given I (where the spin, mu M V / I, depends on the mass)."""
+    kw = {k: v + v[-3:-2] for k, v in BURN.items()}
+    if spin == "routh":
+        kw["I"] = [np.nan, 3.0] * 5 + [np.nan]
+    law, P = rows(spin, **kw)
+    st = start(P, BURN_V + [0.0])
+    push = (1.0 - P.k_rot[-1]) * P.R[-1] + P.M0[-1] * P.gs[-1]
+    drag0 = push - th._rest_force(law, P, P.M0, st.omega, st.x)[-1]   # linear in F0
+    F0 = np.array(P.F0)
+    F0[-1] *= (push - 0.5 * P.M0[-1]) / drag0
+    P["F0"] = F0
+    return law, P, st
+
+
 def burn_kinked(spin):
-    law, P = rows(spin, **BURN)
+    law, P, st = creeping(spin)
     out = {}
     for n in (16, 128):
-        st = th._burn_thrust_rk(law, P, start(P, BURN_V), P.M0, burn_time(P), n)
-        out.update({f"{k}{n}": v for k, v in state_dict(st).items()})
+        s1 = th._burn_thrust_rk(law, P, st, P.M0, burn_time(P), n)
+        out.update({f"{k}{n}": v for k, v in state_dict(s1).items()})
     return out
 
 
@@ -148,20 +168,49 @@ def climb(spin):
 
 def until_falling(spin):
     """The speed's fall to a target below it (no mission calls it so): from 70 m/s down
-    to 55, to 50 (reached later), and to 20 (below the terminal speed: not reached)."""
+    to 55, to 50 (reached later), and to 20 (below the terminal speed: not reached);
+    and a slow rise."""
     law, P = rows(spin, F0=[27514.68] * 3, omega0=[350.0] * 3)
     st = State(np.full(3, 70.0), np.zeros(3), np.zeros(3), np.array(P.omega0, float))
     s1, M, ok = th._thrust_until(law, P, st, P.M0.copy(), burn_time(P), 64,
                                  np.array([55.0, 50.0, 20.0]), rising=False)
-    return dict(state_dict(s1), M=M, ok=ok)
+    # and a rise under 80 kN from 0.2 m/s, below 1 m/s at the end of the first of 256
+    # steps, to 20, 30 and 45 m/s: each is reached (a slow speed is no stall)
+    law, P = rows(spin, R=[80000.0] * 3, omega0=[350.0] * 3)
+    st = State(np.full(3, 0.2), np.zeros(3), np.zeros(3), np.array(P.omega0, float))
+    s2, M2, ok2 = th._thrust_until(law, P, st, P.M0.copy(), burn_time(P), 256,
+                                   np.array([20.0, 30.0, 45.0]), rising=True)
+    return dict(state_dict(s1), M=M, ok=ok, **{f"{k}_rising": v for k, v in
+                                                dict(state_dict(s2), M=M2, ok=ok2).items()})
+
+
+def until_after_stall(spin):
+    """A rise to 2, 5 and 10 m/s from 1 m/s at 10 m deep, where the thrust cannot hold
+    the penetrator but its spin motor beats the friction: the free speed falls through 0
+    (a stall), then rises past each target as the spin lowers the drag.  No crossing
+    counts after a stall: ok is False for all three.  And the fall through 0.5, 0 and
+    -1 m/s of the same rows."""
+    law, P = rows(spin, F0=[52000.0] * 3, mu0=[0.02] * 3, k_rot=[0.2] * 3,
+                  omega0=[100.0] * 3, M_ch=[40.0] * 3)
+    st = State(np.ones(3), np.zeros(3), np.full(3, 10.0), np.full(3, 100.0))
+    s1, M, ok = th._thrust_until(law, P, st, P.M0.copy(), burn_time(P), 64,
+                                 np.array([2.0, 5.0, 10.0]), rising=True)
+    # falling: to 0.5 m/s (crossed, then the speed returns above it: still the first
+    # crossing), 0 and -1 m/s
+    s2, M2, ok2 = th._thrust_until(law, P, st, P.M0.copy(), burn_time(P), 64,
+                                   np.array([0.5, 0.0, -1.0]), rising=False)
+    return dict(state_dict(s1), M=M, ok=ok, **{f"{k}_falling": v for k, v in
+                                                dict(state_dict(s2), M=M2, ok=ok2).items()})
 
 
 def spin_down(spin):
     """Dynamic spin that friction brakes under the thrust: taken to its stop (rows 0-2),
-    one whose spin outlasts the burn (3), one at rest (4: unchanged)."""
-    law, P = rows(spin, mu0=[0.6, 0.4, 0.9, 0.2, 0.6], omega0=[60.0, 30.0, 200.0, 350.0, 60.0],
-                  alpha=[0.0, 0.01, 0.0, 0.0, 0.0])
-    st = start(P, [None, None, None, None, 0.0])
+    one whose spin outlasts the burn (3), one at rest (4: unchanged), one at 0.8 m/s
+    whose spin (0.5 rad/s) stops before the speed reaches 1 m/s (5: taken to the stop)."""
+    law, P = rows(spin, mu0=[0.6, 0.4, 0.9, 0.2, 0.6, 0.9],
+                  omega0=[60.0, 30.0, 200.0, 350.0, 60.0, 0.5],
+                  alpha=[0.0, 0.01, 0.0, 0.0, 0.0, 0.0])
+    st = start(P, [None, None, None, None, 0.0, 0.8])
     s1, M, T, peak = th._thrust_spin_down(law, P, st, P.M0.copy(), burn_time(P))
     return dict(state_dict(s1), M=M, T=T, peak=peak)
 
@@ -182,7 +231,7 @@ def climbs(spin):
 
 CASES = {f.__name__: f for f in (burn_collocation_or_rk4, burn_rk4, burn_kinked, counts,
                                  climb, until_falling, missions, climbs)}
-DYNAMIC_ONLY = {"spin_down": spin_down}
+DYNAMIC_ONLY = {"spin_down": spin_down, "until_after_stall": until_after_stall}
 
 
 def _ids():
@@ -202,8 +251,9 @@ def _compare(got, want):
     assert sorted(got) == sorted(want)
     for k, w in want.items():
         g = np.asarray(got[k])
-        if g.dtype.kind in "biuU":
-            assert g.dtype.kind == {"b": "b", "i": "i", "u": "i", "U": "U"}[g.dtype.kind]
+        kind = np.asarray(w).dtype.kind   # masks stay bool, counts integers
+        if kind in "biU":
+            assert g.dtype.kind == kind, (k, g.dtype)
             assert g.tolist() == w, k
         else:
             np.testing.assert_allclose(g, np.array(w, dtype=float), err_msg=k, **GOLD)
@@ -300,6 +350,25 @@ def test_the_step_counts_follow_their_rule():
     assert got.dtype.kind == "i"
     np.testing.assert_array_equal(got, rule)
     assert got[-1] == th.MAX_THRUST_STEPS and len(set(got.tolist())) >= 4
+
+
+def test_the_spin_down_steps_at_a_braking_moment_of_half_a_newton_metre():
+    """``_thrust_spin_steps``: N_SPIN_THRUST per T_s = I omega / (mu F - k_rot R D/2),
+    here with the net braking moment set to 0.5 N m (its guard, max(., 1e-300), must
+    not act) and a spin of 0.1 rad/s (a short spin-down: more steps than the burn's)."""
+    law, P = rows("dynamic", omega0=[0.1, 0.1, 350.0])
+    st = start(P)
+    F = th.drag(law, P, st.V, st.omega, st.x)
+    moment = th.model.spin_moment(P.R, P.k_rot, P.D)
+    P["mu"] = (moment + np.array([0.5, 2.0, 2.0])) / F
+    T = burn_time(P)
+    T_s = th.inertia(P, P.M0) * st.omega / (P.mu * F - moment)
+    rule = np.minimum(np.maximum(2 ** np.ceil(np.log2(np.maximum(th.N_SPIN_THRUST * T / T_s, 1))),
+                                 th._thrust_steps(law, P, st, P.M0, T)), th.MAX_SPIN_THRUST_STEPS)
+    got = th._thrust_spin_steps(law, P, st, P.M0, T)
+    assert got.dtype.kind == "i"
+    np.testing.assert_array_equal(got, rule)
+    assert got.tolist() == [512, 2048, 32]
 
 
 def test_a_row_after_a_failed_coast_takes_one_step():
