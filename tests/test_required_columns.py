@@ -77,3 +77,15 @@ def test_a_folder_mixing_optional_and_required_chunks_reads_as_one(tmp_path):
     # as samples.parquet's dataset folder is read
     files = [str(store.chunk_path(tmp_path, i)) for i in (0, 1)]
     pd.testing.assert_frame_equal(pd.read_parquet(files), expected)
+
+
+def test_pyarrow_reads_a_mixed_dataset_folder_as_one_table(tmp_path):
+    folder = tmp_path / "samples.parquet"
+    folder.mkdir()
+    table = pa.Table.from_pandas(frame(), preserve_index=False)
+    pq.write_table(table, folder / "part-000000.parquet")            # optional columns
+    pq.write_table(store.required_columns(table), folder / "part-000001.parquet")
+    expected = pd.concat([frame(), frame()], ignore_index=True)
+    pd.testing.assert_frame_equal(pq.read_table(folder).to_pandas(), expected)
+    import pyarrow.dataset as ds
+    pd.testing.assert_frame_equal(ds.dataset(folder).to_table().to_pandas(), expected)

@@ -9,6 +9,10 @@ take the folder as one table, its files in name order, which is run order::
     pyarrow.parquet.read_table("samples.parquet")
     pyarrow.dataset.dataset("samples.parquet")      # lazily, e.g. to filter
 
+A column with no null is stored required (``store.required_columns``); a run
+resumed over chunks of an earlier spart_uq may hold both kinds of file, which
+these readers take as one table all the same (tests/test_required_columns.py).
+
 Re-encoding every chunk into one file took ~45 ms of a 10^5-row chunk's ~180 ms
 (docs/benchmarks.md).
 """
