@@ -50,6 +50,7 @@ TARGETS = {
                      "tests/test_probability_pins.py", "tests/test_validation_rules.py",
                      "tests/test_analysis_pins.py", "tests/test_gain_pins.py",
                      "tests/test_gain_pins2.py", "tests/test_sobol_design.py",
+                     "tests/test_summary_select.py",
                      "-m", "not slow"]),
     "sobol_analysis": (["spart_uq/probability/sobol_analysis.py",
                         "spart_uq/probability/sobol_asymptotic.py"],
