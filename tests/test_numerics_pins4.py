@@ -227,3 +227,97 @@ def test_collocate_one_sweep_from_a_guess_is_y0_plus_h_A_f():
     np.testing.assert_array_equal(F, lam * Y)
     Y0, _ = collocate(lambda Y: lam * Y, y0, h, table, 0, guess=guess)
     np.testing.assert_array_equal(Y0, guess)
+
+
+# --------------------------------------------------------------------------
+# cubic_factor: Newton's root where it has converged, whatever r0's dtype
+# --------------------------------------------------------------------------
+
+def test_cubic_factor_keeps_newtons_root_where_its_last_step_is_small(monkeypatch):
+    # (V + 50)(V^2 + 2V + 400) from -51 in 4 steps: the last step is 5.3e-11, under
+    # the bound 1e-10 (|r| + |a2|) = 1.0e-8 (and over 1e-10 / (|r| + |a2|), with
+    # |a2| > |r|); V^3 + 3V from 0: a step of exactly 0 against a bound of 0.
+    # Neither row goes to the closed form, integer start values neither.
+    from spart_uq.numerics import integrate
+    sent = []
+    real = integrate._cubic_root_closed
+    monkeypatch.setattr(integrate, "_cubic_root_closed",
+                        lambda *a: sent.append(len(a[0])) or real(*a))
+    a2, a1, a0 = np.array([52.0, 0.0]), np.array([500.0, 3.0]), np.array([20000.0, 0.0])
+    for r0 in (np.array([-51.0, 0.0]), np.array([-51, 0])):
+        r, s, q = integrate.cubic_factor(a2, a1, a0, r0, iterations=4)
+        assert r.dtype == np.float64
+        np.testing.assert_allclose(r, [-50.0, 0.0], rtol=1e-15, atol=0)
+        np.testing.assert_allclose(s, [2.0, 0.0], rtol=1e-14, atol=0)
+        np.testing.assert_allclose(q, [400.0, 3.0], rtol=1e-14, atol=0)
+    assert sent == []
+
+
+def test_abs_excess_reflects_a_ratio_below_minus_one():
+    from spart_uq.numerics.integrate import _abs_excess
+    z = np.array([-1.5, -3.0, -1.0, -0.5, 2.0])
+    np.testing.assert_array_equal(_abs_excess(z), [-0.5, 1.0, -1.0, -0.5, 2.0])
+
+
+def test_rational_antiderivative_with_a_scalar_constant_term():
+    from spart_uq.numerics.integrate import rational_antiderivative
+    for n0 in (1.0, 0.0, 2.5):
+        coef = (1.5, 0.7, n0, 2.0, -5.0, 2.0, 10.0)
+        G = rational_antiderivative(np.array([1.5]), np.array([0.7]), n0,
+                                    *(np.array([v]) for v in coef[3:]))
+        assert G(np.array([3.0]))[0] == pytest.approx(_written_out(3.0, *coef), rel=1e-13)
+
+
+def test_rational_antiderivative_part_takes_its_rows_flags():
+    # a leading axis of two (two masses, as mission.py's G.part(0)): the first part
+    # holds a real-pair row and a pole-free one, the second neither
+    from scipy.integrate import quad
+    c_cx, c_re, c_pf = ROWS_RA[0][0], ROWS_RA[1][0], ROWS_RA[2][0]
+    grid = [[c_re, c_pf], [c_cx, c_cx]]
+    n2, n1, n0, c3, r, s, q = (np.array([[row[k] for row in part] for part in grid])
+                               for k in range(7))
+    from spart_uq.numerics.integrate import rational_antiderivative
+    G = rational_antiderivative(n2, n1, n0, c3, r, s, q)
+    lo = np.array([[4.0, 0.0], [1.0, 1.0]])
+    hi = np.array([[9.0, 5.0], [6.0, 6.0]])
+    for i in range(2):
+        Gi = G.part(i)
+        assert Gi.any_real == Gi.any_pole_free == (i == 0)
+        with np.errstate(divide="ignore", invalid="ignore"):   # the pole-free row's V = r
+            got = Gi.between(hi[i], lo[i])
+        want = [quad(_integrand(*grid[i][j]), lo[i, j], hi[i, j], epsabs=0, epsrel=1e-13)[0]
+                for j in range(2)]
+        np.testing.assert_allclose(got, want, rtol=1e-11)
+
+
+# --------------------------------------------------------------------------
+# simulate's checks and guards that the numerics selection did not reach
+# --------------------------------------------------------------------------
+
+def test_a_matched_climb_without_thrust_is_refused_naming_the_row():
+    # row 1 enters below V_opt with propellant and R = 0; row 0 has no propellant,
+    # row 2 enters above V_opt: only row 1 is refused, before any row is solved
+    rows = {"V_ent": np.array([10.0, 20.0, 300.0]), "M_ch": np.array([0.0, 30.0, 30.0]),
+            "R": 0.0}
+    with pytest.raises(ValueError) as e:
+        simulate(rows)
+    assert str(e.value) == (
+        "input 'R' must be > 0 where a row enters below V_opt with propellant "
+        "(engine='matched' climbs to V_opt at thrust R); row 1: V_ent=20.0 < "
+        "V_opt=49.816729149069516, R=0.0")
+    # the constant-thrust engine ignites at V_opt and never climbs: the same rows
+    # with R > 0 where they carry propellant are solved
+    out = simulate({**rows, "R": np.array([0.0, 5000.0, 5000.0])}, engine="constant_thrust")
+    assert list(out["status"]) == ["ok"] * 3
+
+
+def test_the_numeric_v_opt_of_an_overflowing_row_is_silent():
+    # F0 / B = 1e600 overflows: the row's V_opt is NaN without a numpy warning (the
+    # rule's Newton iteration runs under errstate), and its neighbour is unaffected
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = simulate({"F0": [1e300, 26000.0], "B": [1e-300, 11.5]}, v_opt="numeric")
+    assert np.isnan(out["V_opt"].iloc[0]) and out["status"].iloc[0] != "ok"
+    assert out["V_opt"].iloc[1] == pytest.approx(48.096270844620705, rel=1e-12)
+    assert out["L_tot"].iloc[1] == pytest.approx(140.50020229969599, rel=1e-12)
