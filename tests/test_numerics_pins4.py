@@ -295,20 +295,28 @@ def test_rational_antiderivative_part_takes_its_rows_flags():
 # --------------------------------------------------------------------------
 
 def test_a_matched_climb_without_thrust_is_refused_naming_the_row():
-    # row 1 enters below V_opt with propellant and R = 0; row 0 has no propellant,
-    # row 2 enters above V_opt: only row 1 is refused, before any row is solved
-    rows = {"V_ent": np.array([10.0, 20.0, 300.0]), "M_ch": np.array([0.0, 30.0, 30.0]),
-            "R": 0.0}
+    # nominal V_opt = sqrt(F0/B) = 49.816729149069516 m/s.  Row 0 enters exactly at
+    # V_opt (no climb), row 1 below it without propellant, row 2 below it with 0.5 kg
+    # and R = 0 (refused), row 3 above it: only row 2 is refused, before any row is
+    # solved; given R = 0.5 N it climbs, and rows 0 and 3 keep R = 0
+    rows = {"V_ent": np.array([49.816729149069516, 10.0, 20.0, 300.0]),
+            "M_ch": np.array([30.0, 0.0, 0.5, 30.0]), "R": 0.0}
     with pytest.raises(ValueError) as e:
         simulate(rows)
     assert str(e.value) == (
         "input 'R' must be > 0 where a row enters below V_opt with propellant "
-        "(engine='matched' climbs to V_opt at thrust R); row 1: V_ent=20.0 < "
+        "(engine='matched' climbs to V_opt at thrust R); row 2: V_ent=20.0 < "
         "V_opt=49.816729149069516, R=0.0")
-    # the constant-thrust engine ignites at V_opt and never climbs: the same rows
-    # with R > 0 where they carry propellant are solved
-    out = simulate({**rows, "R": np.array([0.0, 5000.0, 5000.0])}, engine="constant_thrust")
-    assert list(out["status"]) == ["ok"] * 3
+    out = simulate({**rows, "R": np.array([0.0, 0.0, 0.5, 0.0])})
+    np.testing.assert_allclose(out["L_tot"], [98.2290841433049, 1.208542999241345,
+                                              4.521796955247708, 175.29712216910275],
+                               rtol=1e-12)
+    assert out["T_ps"].iloc[2] == pytest.approx(2620.0, rel=1e-12)   # 0.5 kg at 0.5 N
+    # the constant-thrust engine ignites at V_opt and never climbs: rows carrying
+    # propellant need R > 0 for the burn's length alone, and are solved
+    out = simulate({**rows, "R": np.array([5000.0, 0.0, 5000.0, 5000.0])},
+                   engine="constant_thrust")
+    assert list(out["status"]) == ["ok"] * 4
 
 
 def test_the_numeric_v_opt_of_an_overflowing_row_is_silent():
