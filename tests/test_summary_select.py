@@ -45,3 +45,16 @@ def test_a_large_summary_is_numpys_quantiles_and_the_order_statistics():
     point = {"mean": v.mean(), "sd": v.std(ddof=1), **dict(zip(QS, np.quantile(v, [.05, .5, .95])))}
     alone = analysis._asymptotic(v, QS, Z95, point)
     assert all(alone[k] == (s.loc[k, "low"], s.loc[k, "high"]) for k in QS)
+
+
+def test_dense_levels_take_numpys_branch_above_a_half():
+    # numpy's lerp is b - diff (1 - t) from t = 0.5 on, a + diff t below; the two
+    # differ in the last bit at a few of these levels, so the branch is seen
+    v = np.random.default_rng(12).lognormal(0, 2, 1001)
+    qs = list(np.linspace(0.0, 0.9999, 4001))
+    got, _ = analysis._select(v, qs, {})
+    assert got.tobytes() == np.quantile(v, qs).tobytes()
+    n, q = v.size, np.asarray(qs)
+    below = np.floor((n - 1) * q)
+    a, b = np.sort(v)[below.astype(int)], np.sort(v)[below.astype(int) + 1]
+    assert ((a + (b - a) * ((n - 1) * q - below)) != got).sum() >= 1   # the test can tell
