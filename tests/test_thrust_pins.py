@@ -30,7 +30,7 @@ import pytest
 from spart_uq import simulate
 from spart_uq.numerics import switching as sw
 from spart_uq.numerics import thrust as th
-from spart_uq.numerics.rows import Rows, State
+from spart_uq.numerics.rows import Rows, State, rational_coefficients
 from spart_uq.numerics.simulate import _broadcast, _check_options, _derive, _v_opt
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "thrust_pins.json"
@@ -203,6 +203,17 @@ def until_after_stall(spin):
                                                 dict(state_dict(s2), M=M2, ok=ok2).items()})
 
 
+def spin_release(spin):
+    """A spin that friction stops at 100 m/s and releases once the speed, and the drag
+    with it, has fallen (F0 2 kN, R 3 kN, k_rot 0.5: the motor's moment beats mu F
+    below about 23 m/s): the RK4 burn with the spin's stop and restart as end points."""
+    law, P = rows(spin, F0=[2000.0] * 2, R=[3000.0] * 2, k_rot=[0.5] * 2, omega0=[50.0, 5.0],
+                  M_ch=[5.0] * 2)
+    out = th._burn_thrust_rk4(law, P, start(P, [100.0, 100.0]), P.M0, burn_time(P))
+    assert (out.omega > 0).all()   # released
+    return state_dict(out)
+
+
 def spin_down(spin):
     """Dynamic spin that friction brakes under the thrust: taken to its stop (rows 0-2),
     one whose spin outlasts the burn (3), one at rest (4: unchanged), one at 0.8 m/s
@@ -231,7 +242,8 @@ def climbs(spin):
 
 CASES = {f.__name__: f for f in (burn_collocation_or_rk4, burn_rk4, burn_kinked, counts,
                                  climb, until_falling, missions, climbs)}
-DYNAMIC_ONLY = {"spin_down": spin_down, "until_after_stall": until_after_stall}
+DYNAMIC_ONLY = {"spin_down": spin_down, "until_after_stall": until_after_stall,
+                "spin_release": spin_release}
 
 
 def _ids():
@@ -283,6 +295,89 @@ def test_the_collocation_rows_are_the_rk4_burn_within_the_contract(spin):
         # the other rows are RK4's, bit for bit
         np.testing.assert_array_equal(getattr(a, f)[~smooth], getattr(b, f)[~smooth])
     np.testing.assert_array_equal(a.t, T)
+
+
+#: collocation_rows' conditions, one row failing each (the others as the base row):
+#: base; alpha > 0; no propellant (T_burn = 0); V < 0; V NaN; V inf; V = 0; the net
+#: force at rest 0.5 N above 0 at burn-out; 1 N below 0 at burn-out only (the mass
+#: falls); 1 N below 0 at ignition; 0.5 N above 0 throughout (theta = 0: no weight);
+#: Delta = b1 = 0 (c = 0 at omega = 0: F0/p at rest); the same 1 N below 0 and 0.5 N
+#: above 0 at burn-out (F0 at rest for spin 'none', whose drag has no p; 0 for the
+#: constant law's c > 0); Delta = 0.5 (c = 0.5 at omega = 0) 1 N below 0 at burn-out;
+#: I given; a spin (dynamic: not held at 0); a spin of 0.5 rad/s; friction that cannot
+#: hold a spin at 0 (mu0 0.02)
+COLLOCATION = ["base", "alpha", "T_burn", "V<0", "V nan", "V inf", "V=0", "end+0.5",
+               "end-1", "start-1", "level+0.5", "c=0", "c=0 end-1", "c=0 end+0.5",
+               "c=0.5 end-1", "I", "omega", "omega 0.5", "mu0"]
+COLLOCATION_MASKS = {
+    "none": [1, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1, 1, 0, 1, 0, 1, 1, 1, 1],
+    "constant": [1, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1, 1, 1, 1, 0, 1, 1, 1, 1],
+    "routh": [1, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1, 1, 0, 1, 0, 0, 1, 1, 1],
+    # c = 0: _spin_brakes_under_thrust's Delta / c is 0/0, NaN, so the row is not
+    # taken as held at 0 (RK4 with the spin's switches solves it)
+    "dynamic": [1, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0]}
+
+
+@pytest.mark.parametrize("spin", SPINS)
+def test_collocation_rows_takes_exactly_the_rows_of_its_definition(spin):
+    n = len(COLLOCATION)
+    kw = {k: np.full(n, v) for k, v in dict(F0=27514.68, alpha=0.0, M_ch=18.0, Delta=599.32,
+                                            b1=0.0, I=np.nan, mu0=0.2, omega0=350.0,
+                                            theta_deg=90.0).items()}
+    col = COLLOCATION.index
+    kw["alpha"][col("alpha")] = 0.01
+    kw["M_ch"][col("T_burn")] = 0.0
+    kw["Delta"][[col("c=0"), col("c=0 end-1"), col("c=0 end+0.5")]] = 0.0
+    kw["Delta"][col("c=0.5 end-1")] = 0.5
+    kw["theta_deg"][col("level+0.5")] = 0.0
+    kw["I"][col("I")] = 3.0
+    kw["mu0"][col("mu0")] = 0.02
+    law, P = rows(spin, **kw)
+    V = np.array(P.V_opt)
+    V[[col("V<0"), col("V nan"), col("V inf"), col("V=0")]] = [-1.0, np.nan, np.inf, 0.0]
+    omega = np.zeros(n) if spin == "dynamic" else np.array(P.omega0)
+    omega[col("omega")] = 350.0
+    omega[col("omega 0.5")] = 0.5
+    T = burn_time(P)
+    M_end = P.M0 - P.R * T / P.I_sp
+    # F0 where the net force at rest, (1 - k_rot) R + M g s - F0 f, is +-1 N (0.5 N) at
+    # the mass given; f, the drag at rest per newton of F0, is 1 for spin 'none', else
+    # Eq. (8)'s (V + Delta)/(p V + c) at V = 0 (its limit 1/p where c = Delta = 0), at
+    # the spin the collocation assumes (omega0 for the constant law, else 0)
+    w = P.omega0 if spin == "constant" else np.zeros(n)
+    p, c = rational_coefficients(law, P, P.M0, w)
+    f = (np.ones(n) if spin == "none"
+         else np.where(c > 0, P.Delta / np.where(c > 0, c, 1.0), 1.0 / p))
+    F0 = np.array(P.F0)
+    for name, M, dF in (("end+0.5", M_end, -0.5), ("end-1", M_end, 1.0),
+                        ("start-1", P.M0, 1.0), ("level+0.5", P.M0, -0.5),
+                        ("c=0 end-1", M_end, 1.0), ("c=0 end+0.5", M_end, -0.5),
+                        ("c=0.5 end-1", M_end, 1.0)):
+        i = col(name)
+        if f[i] == 0:   # no drag at rest: F0 stays
+            continue
+        F0[i] = ((1.0 - P.k_rot[i]) * P.R[i] + M[i] * P.gs[i] + dF) / f[i]
+    P["F0"] = F0
+    with np.errstate(all="ignore"):   # as simulate calls it (the row c = 0 divides 0/0)
+        got = th.collocation_rows(law, P, P.M0, T, V, omega)
+    assert got.dtype == bool
+    assert dict(zip(COLLOCATION, got.astype(int).tolist())) == dict(
+        zip(COLLOCATION, COLLOCATION_MASKS[spin]))
+
+
+def test_a_spin_brakes_where_friction_beats_the_motor_at_the_lowest_drag():
+    """``_spin_brakes_under_thrust``: mu F_min > k_rot R D/2, F_min = F0 min(Delta/c, 1/p),
+    on rows whose mu puts mu F_min a relative 1e-6 either side of the motor's moment;
+    at 350 rad/s 1/p (1/1.2) is the smaller factor, at 5000 rad/s Delta/c (0.72)."""
+    omega = np.array([350.0, 350.0, 5000.0, 5000.0])
+    law, P = rows("dynamic", omega0=omega)
+    p, c = 1.0 + P.b, P.Delta + P.b * P.a * omega + P.b1 * P.omega1
+    factor = np.minimum(P.Delta / c, 1.0 / p)
+    assert factor[0] == 1.0 / p[0] and factor[2] == P.Delta[2] / c[2]
+    moment = P.k_rot * P.R * P.D / 2.0
+    P["mu"] = moment / (P.F0 * factor) * np.array([1 + 1e-6, 1 - 1e-6, 1 + 1e-6, 1 - 1e-6])
+    got = th._spin_brakes_under_thrust(law, P, P.M0, omega)
+    assert got.tolist() == [True, False, True, False]
 
 
 def test_collocation_off_sends_every_row_to_rk4(monkeypatch):
