@@ -329,3 +329,33 @@ def test_the_numeric_v_opt_of_an_overflowing_row_is_silent():
     assert np.isnan(out["V_opt"].iloc[0]) and out["status"].iloc[0] != "ok"
     assert out["V_opt"].iloc[1] == pytest.approx(48.096270844620705, rel=1e-12)
     assert out["L_tot"].iloc[1] == pytest.approx(140.50020229969599, rel=1e-12)
+
+
+# --------------------------------------------------------------------------
+# legendre_gauss: the stored bits of two more node counts
+# --------------------------------------------------------------------------
+
+#: legendre_gauss(s)'s bits, recorded 2026-12-18 (tests/test_gauss_tables.py holds s = 5
+#: and 6, the spin tiers'). For s = 8 Newton's iteration ends in an ulp-sized cycle,
+#: not at a fixed point, so its bits are those after the loop's 100 steps; s = 4's
+#: weights differ by ulps where the derivative after the loop is changed.
+GAUSS_BITS = {
+    4: (['-0x1.b8e6dbcf63985p-1', '-0x1.5c23fd9dd3dfdp-2', '0x1.5c23fd9dd3dfdp-2',
+         '0x1.b8e6dbcf63985p-1'],
+        ['0x1.64340f7e7b669p-2', '0x1.4de5f840c24cap-1', '0x1.4de5f840c24cap-1',
+         '0x1.64340f7e7b669p-2']),
+    8: (['-0x1.ebab1cb0acc67p-1', '-0x1.97e4ab249f41fp-1', '-0x1.0d129583284b4p-1',
+         '-0x1.77ac94f3c7345p-3', '0x1.77ac94f3c7345p-3', '0x1.0d129583284b4p-1',
+         '0x1.97e4ab249f41fp-1', '0x1.ebab1cb0acc67p-1'],
+        ['0x1.9ea1d04ca036ep-4', '0x1.c76fb531d2b95p-3', '0x1.413c50a255617p-2',
+         '0x1.736360b199343p-2', '0x1.736360b199343p-2', '0x1.413c50a255617p-2',
+         '0x1.c76fb531d2b95p-3', '0x1.9ea1d04ca036ep-4']),
+}
+
+
+@pytest.mark.parametrize("s", sorted(GAUSS_BITS))
+def test_legendre_gauss_gives_the_stored_bits(s):
+    from spart_uq.numerics.integrate import legendre_gauss
+    x, w = legendre_gauss(s)
+    assert [v.hex() for v in x] == GAUSS_BITS[s][0]
+    assert [v.hex() for v in w] == GAUSS_BITS[s][1]
