@@ -104,6 +104,10 @@ REFUSED = [
      "input 'I' must be finite and in (0, inf); got nan"),
     ('I_nan_frame', pd.DataFrame({'I': [2.0, np.nan]}), dict(spin='routh'), ValueError,
      "input 'I' must be finite and in (0, inf); row 1 is nan"),
+    ('constant_thrust_half_kg', {'M_ch': [0.0, 0.5], 'R': 0.0}, dict(engine='constant_thrust'),
+     ValueError,
+     "input 'R' must be > 0 with engine='constant_thrust' and M_ch > 0 (the burn lasts "
+     'M_ch I_sp / R)'),
     ('constant_thrust_R', {'M_ch': [0.0, 30.0], 'R': 0.0}, dict(engine='constant_thrust'),
      ValueError,
      "input 'R' must be > 0 with engine='constant_thrust' and M_ch > 0 (the burn lasts "
@@ -161,5 +165,29 @@ def test_the_spin_and_engine_rules_accept_what_they_allow():
           simulate(pd.DataFrame({"mu0": [0.0], "I": [2.0]}), spin="routh"))
     out = simulate({"M_ch": 0.0, "R": 0.0}, engine="constant_thrust")
     assert (out["status"] == "ok").all()
+    # any R > 0 burns, however weak (0.5 kg and 30 kg at 0.5 N and 1 N)
+    out = simulate({"M_ch": [0.5, 30.0], "R": [0.5, 1.0]}, engine="constant_thrust")
+    np.testing.assert_allclose(out["T_ps"], [2620.0, 78600.0], rtol=1e-12)
+    np.testing.assert_allclose(out["L_tot"], [93.35155814192487, 73.59361632713954], rtol=1e-12)
     # I left out: NaN marks "not given", and the default a mu M is used
     assert (simulate({}, spin="routh")["status"] == "ok").all()
+
+
+def test_rows_whose_arithmetic_overflows_are_solved_silently():
+    # B = 1e304, V_ent = 1e155, M0 = 1e300 (GH issue 20's kind of row) beside a plain
+    # one: each gets its status, the plain row its depth, and numpy says nothing
+    import warnings
+    rows = {"B": [1e304, 11.5, 11.5, 11.5], "V_ent": [300.0, 1e155, 300.0, 300.0],
+            "M0": [530.0, 530.0, 1e300, 530.0], "Delta": 0.0, "omega0": 0.0}
+    non_finite, no_stop = "non-finite", "no stop"
+    want = {"none": ([non_finite, non_finite, no_stop, "ok"], [133.00608949077227]),
+            "constant": (["ok", non_finite, no_stop, "ok"], [1.8622373912185887e-150,
+                                                            161.96624034527198])}
+    for spin, (status, depths) in want.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            out = simulate(rows, spin=spin)
+        assert [s.split(":")[0] for s in out["status"].astype(str)] == status
+        ok = (out["status"] == "ok").to_numpy()
+        np.testing.assert_allclose(out["L_tot"][ok], depths, rtol=1e-12)
+        assert out["L_tot"][~ok].isna().all()
