@@ -132,11 +132,15 @@ def creeping(spin):
 
 
 def burn_kinked(spin):
+    """The kinked RK4 fallback at two step counts, and the switching RK4 burn, on the
+    creeping rows (Routh's with a given I among them: its spin reads the mass)."""
     law, P, st = creeping(spin)
     out = {}
     for n in (16, 128):
         s1 = th._burn_thrust_rk(law, P, st, P.M0, burn_time(P), n)
         out.update({f"{k}{n}": v for k, v in state_dict(s1).items()})
+    s1 = th._burn_thrust_rk4(law, P, st, P.M0, burn_time(P))
+    out.update({f"{k}_switching": v for k, v in state_dict(s1).items()})
     return out
 
 
@@ -429,10 +433,14 @@ def test_a_spin_that_friction_cannot_brake_is_returned_unchanged():
 
 
 def test_the_step_counts_follow_their_rule():
-    """``_thrust_steps`` against its docstring's rule written out, on the BURN rows and
-    a row of 1e9 s of burn (the cap)."""
-    law, P = rows("none", **dict(BURN, M_ch=BURN["M_ch"][:9] + [1e6]))
-    st, T = start(P, BURN_V), burn_time(P)
+    """``_thrust_steps`` against its docstring's rule written out, on the BURN rows, a
+    row of 1e9 s of burn (the cap), and one of F0 5 N and R 157.2 N (V_opt under 1 m/s,
+    a terminal speed of 22 m/s, past twice the speed: the doubling's bound; 300 s of
+    burn, more than 4 relaxation times)."""
+    kw = {k: v + v[:1] for k, v in dict(BURN, M_ch=BURN["M_ch"][:9] + [1e6]).items()}
+    kw.update(R=[50300.0] * 10 + [157.2], F0=kw["F0"][:10] + [5.0])
+    law, P = rows("none", **kw)
+    st, T = start(P, BURN_V + [None]), burn_time(P)
     push = (1.0 - P.k_rot) * P.R + P.M0 * P.gs - P.F0
     V = np.maximum(np.maximum(st.V, P.V_opt), 1.0)
     V = np.maximum(V, np.minimum(np.sqrt(np.maximum(push, 0) / P.B), 2 * V))
@@ -444,7 +452,7 @@ def test_the_step_counts_follow_their_rule():
     got = th._thrust_steps(law, P, st, P.M0, T)
     assert got.dtype.kind == "i"
     np.testing.assert_array_equal(got, rule)
-    assert got[-1] == th.MAX_THRUST_STEPS and len(set(got.tolist())) >= 4
+    assert got[-2] == th.MAX_THRUST_STEPS and len(set(got.tolist())) >= 4
 
 
 def test_the_spin_down_steps_at_a_braking_moment_of_half_a_newton_metre():
@@ -464,6 +472,21 @@ def test_the_spin_down_steps_at_a_braking_moment_of_half_a_newton_metre():
     assert got.dtype.kind == "i"
     np.testing.assert_array_equal(got, rule)
     assert got.tolist() == [512, 2048, 32]
+
+
+def test_a_stall_within_a_millimetre_a_second_sets_the_count():
+    """``_stall_time`` is M V / (F - push) where the thrust cannot hold the penetrator at
+    rest: here at 1 mm/s with the drag 0.5 N above the push (T_stop 1.07 s), which sets
+    the count, 64 (N_STALL per T_stop) against N_THRUST's 32."""
+    law, P = rows("none", F0=[27514.68, 27514.68])
+    push = (1.0 - P.k_rot) * P.R + P.M0 * P.gs
+    V = np.array([1e-3, 1e-3])
+    P["F0"] = push + 0.5 - P.B * V ** 2 + np.array([0.0, -1.0])   # row 1: the thrust moves it
+    st = start(P, list(V))
+    T_stop = th._stall_time(law, P, st, P.M0)
+    np.testing.assert_allclose(T_stop[0], P.M0[0] * V[0] / 0.5, rtol=1e-9)
+    assert T_stop[1] == np.inf
+    assert th._thrust_steps(law, P, st, P.M0, burn_time(P)).tolist() == [64, 32]
 
 
 def test_a_row_after_a_failed_coast_takes_one_step():
