@@ -191,3 +191,4 @@ def test_rows_whose_arithmetic_overflows_are_solved_silently():
         ok = (out["status"] == "ok").to_numpy()
         np.testing.assert_allclose(out["L_tot"][ok], depths, rtol=1e-12)
         assert out["L_tot"][~ok].isna().all()
+        assert np.isfinite(out["V_opt"]).all()      # a failed row keeps its V_opt
