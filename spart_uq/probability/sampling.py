@@ -42,9 +42,9 @@ def sobol_design(names, N, *, second_order, seed, replicates=1, groups=None):
     The points are those of ``SALib.sample.sobol.sample`` (scrambled, unit
     bounds), bit for bit (tests/test_sobol_design.py): the same scrambled
     Sobol' base sequence from scipy, crossed by whole-array selections where
-    SALib loops in Python over every row and column, which cost the flagship's
-    sampling phase about 0.4 s of the parent's time before any worker could
-    start (``benchmarks/bench_design.py``).
+    SALib loops in Python over every row and column: the parent makes the
+    design before any worker can start, so that loop was on every Sobol'
+    study's critical path (``benchmarks/bench_design.py``).
     """
     from scipy.stats import qmc
     members = _group_members(list(names), groups)

@@ -221,8 +221,8 @@ def required_columns(table: pa.Table) -> pa.Table:
     Parquet stores a definition level beside every value of an optional column,
     and a reader decodes them all: for a chunk's float columns, which never hold
     a null (the solver's NaN is a value; ``from_pandas`` makes it a null, and such a
-    column stays optional), that is about a third of their encoding and of
-    reading them back (docs/benchmarks.md, session 5).  The values, and the
+    column stays optional), that is a large share of their encoding and of
+    reading them back (docs/benchmarks.md, "Required columns").  The values, and the
     DataFrame pandas reads, are unchanged; no data is copied.
     """
     loose = [f.nullable and column.null_count == 0
