@@ -1,6 +1,7 @@
 """Turning design rows into model runs: the picklable chunk task of a study."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -100,8 +101,7 @@ class Evaluator:
         if self._by_frame:
             return pa.Table.from_pandas(self(i), preserve_index=False)
         arrays = self._arrays(i)
-        schema = pa.Schema.from_pandas(as_frame({k: v[:0] for k, v in arrays.items()}),
-                                       preserve_index=False)
+        schema = _chunk_schema(tuple((k, v.dtype) for k, v in arrays.items()))
         return pa.Table.from_arrays([_arrow(schema.field(k).type, v) for k, v in arrays.items()],
                                     schema=schema)
 
@@ -186,6 +186,19 @@ class Evaluator:
                                      else res[c].to_numpy()) for c in self.columns})
         head = pd.DataFrame(self._head(s_idx, runs, u, values))
         return pd.concat([head, res.reset_index(drop=True)], axis=1)
+
+
+@functools.lru_cache(maxsize=32)
+def _chunk_schema(columns):
+    """The Arrow schema, pandas metadata included, of a chunk whose columns are
+    ``columns`` ((name, numpy dtype) pairs): what ``from_pandas`` gives its DataFrame.
+
+    It depends on the names and dtypes alone, which every chunk of a study shares,
+    so a worker derives it once, not from an empty DataFrame per chunk."""
+    import pyarrow as pa
+
+    empty = {k: np.empty(0, dtype) for k, dtype in columns}
+    return pa.Schema.from_pandas(as_frame(empty), preserve_index=False)
 
 
 def _arrow(kind, values):
