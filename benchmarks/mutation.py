@@ -90,7 +90,7 @@ TARGETS = {
                   "tests/test_numerics_pins.py", "tests/test_thrust_pins.py",
                   "tests/test_numerics_pins3.py", "tests/test_numerics_pins2.py",
                   "tests/test_numerics_pins4.py", "tests/test_numerics_pins5.py",
-                  "tests/test_gauss_tables.py",
+                  "tests/test_gauss_tables.py", "tests/test_numerics_pins6.py",
                   "-k", "not numba_kernel"]),
 }
 #: target -> environment variables set for its mutmut run

@@ -63,6 +63,7 @@ QUICK = {
     "test_thrust_pins.py": (),
     "test_numerics_pins4.py": (),
     "test_numerics_pins5.py": (),
+    "test_numerics_pins6.py": (),
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),

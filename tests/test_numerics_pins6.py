@@ -1,0 +1,165 @@
+"""coast()'s and solve()'s own rules at their edges (docs/mutation.md, sixth session).
+
+Written from mutation testing of ``coast.py`` and ``mission.py`` against the numerics
+target's whole selection: the missions reach coast() only from a speed above the
+coast's end and solve()'s routing only on rows far from its boundaries, so these
+rules were unseen there.  Each case takes the functions alone on rows placed on an
+edge: a state already at the coast's end (at rest, or above rest on a soil too weak to
+hold the penetrator), a spin below 1 rad/s, a net force of 0.5 N or exactly 0, and the
+rows solve() sends to the closed forms (an entry exactly at V_opt, no propellant, a
+matched burn whose thrust could not move the penetrator from rest).
+
+The golden numbers were computed once with the code of main on 2026-12-18 (numpy
+path, ``SPART_UQ_NO_NUMBA=1`` and numba alike: coast() has no kernel of its own) and are
+checked at rtol 1e-12 (the ulps that numpy's vectorised exp and log may differ by
+between CPUs); each is also checked against its closed form at the accuracy that the
+method promises, where there is one.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spart_uq import model
+from spart_uq.numerics import coast, mission
+from spart_uq.numerics.rows import Law, Rows, State, drag
+
+GOLD = dict(rtol=1e-12, atol=0.0)
+
+
+def nominal_rows(n, **cols):
+    """n rows of the nominal SPART (gravity straight down, I the default a mu M), with
+    ``cols`` replaced, as simulate builds them (mu, gs and V_opt derived)."""
+    P = Rows({k: np.full(n, float(v)) for k, v in model.NOMINAL.items()})
+    P.update({k: np.broadcast_to(np.asarray(v, float), (n,)).copy() for k, v in cols.items()})
+    P["I"] = np.full(n, np.nan)
+    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
+    P["gs"] = np.full(n, model.G_EARTH)
+    P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
+    return P
+
+
+# --------------------------------------------------------------------------
+# coast(): states already at the coast's end
+# --------------------------------------------------------------------------
+
+def test_a_coast_from_its_end_is_nothing_and_at_rest_checks_the_soil_holds():
+    # Poncelet, alpha = 0: (0) at rest on a soil that holds it (F0 = 2 M g s); (1) at rest
+    # where F0 = M g s / 2; (2) at 5 m/s = v_lo on that weak soil: nothing to coast, so ok
+    # (the soil is judged where the penetrator comes to rest, not here); (3) a coast to
+    # rest.  v_lo as an integer array: the state's speed is float all the same.
+    P = nominal_rows(4)
+    M = P.M0.copy()
+    P["gs"] = np.array([0.5, 2.0, 2.0, 0.5]) * P.F0 / M
+    st = State(np.array([0.0, 0.0, 5.0, 100.0]), np.array([0.1, 0.2, 0.3, 0.4]),
+               np.array([1.0, 2.0, 3.0, 4.0]), np.zeros(4))
+    out, ok = coast.coast(Law("none", True), P, M, st, np.array([0, 0, 5, 0]))
+    np.testing.assert_array_equal(ok, [True, False, True, True])
+    assert out.V.dtype == np.float64
+    np.testing.assert_array_equal(out.V, [0.0, 0.0, 5.0, 0.0])
+    np.testing.assert_array_equal(out.t, st.t)       # closed-form rows keep their time
+    np.testing.assert_array_equal(out.omega, np.zeros(4))
+    np.testing.assert_array_equal(out.x[:3], st.x[:3])
+    # row 3: 4 m + M/(2B) log1p(B V^2 / F0'), F0' = F0 - M g s = F0 / 2
+    F0p = P.F0[3] / 2
+    np.testing.assert_allclose(out.x[3], 4.0 + M[3] / (2 * P.B[3]) * np.log1p(
+        P.B[3] * 1e4 / F0p), rtol=1e-13)
+    np.testing.assert_allclose(out.x[3], 56.972025071530055, **GOLD)
+
+
+def test_a_dynamic_spin_at_rest_or_at_the_coasts_end_keeps_spinning():
+    # dynamic spin, alpha = 0; M g s between the drag at rest at two spins:
+    # (0) at rest at 0.5 rad/s, M g s between F(0, 0.5) and F(0, 1): held (0.53 N to spare);
+    # (1) at rest at 50 rad/s, M g s between F(0, 50) and F(0, 0): not held (spin lowers
+    #     the drag at rest, F0 Delta / (Delta + b a omega)); the spin is kept;
+    # (2) a coast from 100 m/s at 0.5 rad/s (a spin below 1 rad/s still spins down first);
+    # (3) at v_lo = 5 m/s spinning at 50 rad/s, on a soil too weak to hold it: nothing to do
+    law = Law("dynamic", True)
+    P = nominal_rows(4)
+    M = P.M0.copy()
+    x0 = np.array([1.0, 2.0, 3.0, 4.0])
+    z = np.zeros(4)
+    F = lambda w: drag(law, P, z, np.full(4, w), x0)  # noqa: E731
+    gs = np.full(4, model.G_EARTH)
+    gs[0] = 0.5 * (F(0.5) + F(1.0))[0] / M[0]
+    gs[1] = 0.5 * (F(0.0) + F(50.0))[1] / M[1]
+    gs[3] = 2 * P.F0[3] / M[3]
+    P["gs"] = gs
+    assert F(0.5)[0] - M[0] * gs[0] > 0.5 and F(1.0)[0] - M[0] * gs[0] < -0.5
+    assert F(50.0)[1] - M[1] * gs[1] < -50 and F(0.0)[1] - M[1] * gs[1] > 50
+    st = State(np.array([0.0, 0.0, 100.0, 5.0]), np.array([0.1, 0.2, 0.3, 0.4]), x0.copy(),
+               np.array([0.5, 50.0, 0.5, 50.0]))
+    out, ok = coast.coast(law, P, M, st, np.array([0.0, 0.0, 0.0, 5.0]))
+    np.testing.assert_array_equal(ok, [True, False, True, True])
+    np.testing.assert_array_equal(out.V, [0.0, 0.0, 0.0, 5.0])
+    np.testing.assert_array_equal(out.omega, [0.5, 50.0, 0.0, 50.0])
+    np.testing.assert_array_equal(out.t[[0, 1, 3]], st.t[[0, 1, 3]])
+    np.testing.assert_array_equal(out.x[[0, 1, 3]], st.x[[0, 1, 3]])
+    np.testing.assert_allclose(out.t[2], 0.3004560045338413, **GOLD)
+    np.testing.assert_allclose(out.x[2], 46.730274078201674, **GOLD)
+
+
+# --------------------------------------------------------------------------
+# coast_rk: a net force of 0.5 N and of exactly 0
+# --------------------------------------------------------------------------
+
+def test_coast_rk_with_a_net_force_of_half_a_newton_and_of_zero():
+    # Poncelet from 50 m/s to rest, M = 4096 kg, F0 - M g s = 0.5 N and exactly 0: the
+    # first stops (its psi scale k = sqrt(0.5 N / B), not a floor of 1 N), after
+    # M/(2B) ln(1 + B V^2 / 0.5 N) = 2,017.7 m; the second never does (the net force
+    # reaches 0 at rest: not ok, and the steps' time and depth are not finite).
+    P = nominal_rows(2)
+    M = np.full(2, 4096.0)
+    P["gs"] = (P.F0 - np.array([0.5, 0.0])) / M
+    assert P.F0[1] - M[1] * P.gs[1] == 0.0
+    st = State(np.full(2, 50.0), np.zeros(2), np.zeros(2), np.zeros(2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1, ok = coast.coast_rk(Law("none", True), P, M, st, np.zeros(2), lambda V, t: None)
+    np.testing.assert_array_equal(ok, [True, False])
+    np.testing.assert_allclose(s1.x[0], M[0] / (2 * P.B[0]) * np.log1p(P.B[0] * 2500.0 / 0.5),
+                               rtol=1e-6)
+    np.testing.assert_allclose(s1.x[0], 2017.70404239998, **GOLD)
+    np.testing.assert_allclose(s1.t[0], 2725.2850381406633, **GOLD)
+    assert not np.isfinite(s1.x[1])
+
+
+# --------------------------------------------------------------------------
+# solve(): which rows take the closed forms
+# --------------------------------------------------------------------------
+
+def spy_paths(monkeypatch):
+    """{'closed': [V_ent of each row handed to _solve_closed], 'general': [...]}."""
+    seen = {"closed": [], "general": []}
+    for key, name in (("closed", "_solve_closed"), ("general", "_solve_general")):
+        real = getattr(mission, name)
+
+        def spy(law, engine, P, real=real, key=key):
+            seen[key].extend(P.V_ent.tolist())
+            return real(law, engine, P)
+        monkeypatch.setattr(mission, name, spy)
+    return seen
+
+
+@pytest.mark.parametrize("engine", ["matched", "constant_thrust"])
+def test_solve_sends_the_rows_with_closed_forms_to_them(monkeypatch, engine):
+    # constant spin, alpha = 0: (0) entry exactly at V_opt (no coast to V_opt: closed);
+    # (1) no propellant (closed: nothing burns); (2) a matched burn whose thrust R could
+    # not move the penetrator from rest (closed all the same: R is read only in a climb;
+    # for the fixed-thrust engine, not collocation's: general); (3) entry above V_opt;
+    # (4) entry below V_opt (general: the climb).  A block of both kinds is split, and
+    # its status is int8 as a closed block's.
+    P = nominal_rows(5, omega0=300.0)
+    law = Law("constant", True)
+    P["V_opt"] = mission.v_opt_numeric(law, P)
+    P["V_ent"] = P.V_opt * np.array([1.0, 1.2, 1.3, 1.4, 0.8])
+    P["M_ch"] = np.array([18.0, 0.0, 18.0, 18.0, 18.0])
+    P["R"] = np.array([50300.0, 50300.0, 1000.0, 50300.0, 50300.0])
+    seen = spy_paths(monkeypatch)
+    out = mission.solve(law, engine, P)
+    closed = [0, 1, 2, 3] if engine == "matched" else [0, 1, 3]
+    general = [4] if engine == "matched" else [2, 4]
+    assert seen["closed"] == P.V_ent[closed].tolist()
+    assert seen["general"] == P.V_ent[general].tolist()
+    assert out["status"].dtype == np.int8
+    np.testing.assert_array_equal(out["L_vopt"][0], 0.0)   # entry at V_opt: no coast to it
+    np.testing.assert_array_equal(out["L_ps"][1], 0.0)     # no propellant: no burn
