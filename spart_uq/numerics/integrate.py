@@ -45,7 +45,9 @@ def legendre_gauss(s):
     machines and between the workers of a cluster.  Newton's iteration on the
     three-term recurrence uses elementwise arithmetic only, so its fixed point
     is the same everywhere; it is run from the classical cosine guesses until no
-    node moves.
+    node moves, or for 100 steps: for some node counts (6, 8, 9, 10, 12) the last
+    bits cycle between neighbouring floats and never settle, and the fixed count
+    then decides which of them is returned, the same on every machine.
     """
     k = np.arange(1, s + 1)
     x = np.cos(np.pi * (k - 0.25) / (s + 0.5))[::-1].copy()
@@ -198,6 +200,7 @@ def _cubic_root_closed(a2, a1, a0, polish=2):
     With V = t - a2/3 the cubic is t^3 + P t + Q; one real root (disc > 0) is
     u - P/(3u), u = cbrt(-Q/2 - sign(Q) sqrt(disc)) (no cancellation); three
     (disc <= 0) the largest, 2 sqrt(-P/3) cos(acos(3Q/(2P) sqrt(-3/P))/3).
+    ``polish`` Newton steps follow, each kept only where it lowers |f|.
     """
     t0 = a2 / 3.0
     P = a1 - a2 * t0
@@ -210,10 +213,15 @@ def _cubic_root_closed(a2, a1, a0, polish=2):
     cos3 = np.clip(4.0 * Q / np.where(m != 0, m ** 3, 1.0), -1.0, 1.0)  # -cos(3 theta)
     t_three = m * np.cos(np.arccos(-cos3) / 3.0)
     r = np.where(one, t_one, t_three) - t0
+    f = ((r + a2) * r + a1) * r + a0
     for _ in range(polish):
-        f = ((r + a2) * r + a1) * r + a0
+        # a step is kept only where it lowers |f|: at a double root f' vanishes with f,
+        # and Newton's quotient of two rounding errors can throw a good root far off
         df = (3.0 * r + 2.0 * a2) * r + a1
-        r = r - f / np.where(df != 0, df, 1.0)
+        new = r - f / np.where(df != 0, df, 1.0)
+        f_new = ((new + a2) * new + a1) * new + a0
+        better = np.abs(f_new) < np.abs(f)
+        r, f = np.where(better, new, r), np.where(better, f_new, f)
     return r
 
 
