@@ -44,6 +44,8 @@ QUICK = {
     "test_required_columns.py": (),
     "test_store_pins2.py": (),
     "test_sobol_design.py": (),
+    "test_sobol_sequence.py": (),
+    "test_cubic_polish.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),

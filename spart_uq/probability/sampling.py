@@ -40,19 +40,19 @@ def sobol_design(names, N, *, second_order, seed, replicates=1, groups=None):
     counts is the number of groups.
 
     The points are those of ``SALib.sample.sobol.sample`` (scrambled, unit
-    bounds), bit for bit (tests/test_sobol_design.py): the same scrambled
-    Sobol' base sequence from scipy, crossed by whole-array selections where
+    bounds), bit for bit (tests/test_sobol_design.py): scipy's scrambled
+    Sobol' base sequence (:func:`~.sobol_sequence.scrambled_sobol`, its points
+    without scipy.stats' import), crossed by whole-array selections where
     SALib loops in Python over every row and column: the parent makes the
-    design before any worker can start, so that loop was on every Sobol'
-    study's critical path (``benchmarks/bench_design.py``).
+    design before any worker can start, so that loop, and that import, were on
+    every Sobol' study's critical path (``benchmarks/bench_design.py``).
     """
-    from scipy.stats import qmc
+    from .sobol_sequence import scrambled_sobol
     members = _group_members(list(names), groups)
 
     def one(r):
         key = (_SOBOL,) if r == 0 else (_SOBOL, r)
-        base = qmc.Sobol(d=2 * len(names), scramble=True,
-                         seed=_int_seed(seed, *key)).random(N)
+        base = scrambled_sobol(2 * len(names), N, _int_seed(seed, *key))
         return _saltelli(base, members, second_order)
     if replicates == 1:
         return one(0)
