@@ -182,6 +182,17 @@ def test_convergence_log2_axis(convergence):
     assert len(ax.collections) >= 2 * len(PARAMS)  # one shaded band per line
 
 
+def test_convergence_ticks_are_plain_text_powers_of_two(convergence):
+    # Unicode superscripts, not mathtext ($\\mathdefault{2^{10}}$), whose parser is slow
+    ax = figures.plot_convergence(convergence, "L_tot")
+    ax.figure.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert labels and all("$" not in t for t in labels)
+    assert all(t.startswith("2") for t in labels)
+    fmt = ax.xaxis.get_major_formatter()
+    assert [fmt(v) for v in (1024.0, 8192.0, 0.5, 3.0)] == ["2¹⁰", "2¹³", "2⁻¹", "3"]
+
+
 def test_gain_vs_inputs_hexbin_for_many_rows():
     rng = np.random.default_rng(0)
     n = figures.spread._HEXBIN_ROWS + 1

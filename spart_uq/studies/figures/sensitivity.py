@@ -151,6 +151,18 @@ def _label_groups(names, x, y, radius=0.06):
             for g in groups]
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _power_of_two(value, _position=None):
+    """A log2 axis's tick label, 2 with its exponent in Unicode superscripts: matplotlib's
+    own labels are mathtext, whose parser costs more than drawing the rest of the axis."""
+    exponent = np.log2(value) if value > 0 else np.nan
+    if np.isfinite(exponent) and exponent == round(exponent):
+        return "2" + str(int(round(exponent))).translate(_SUPERSCRIPT)
+    return f"{value:g}"
+
+
 def plot_convergence(convergence, output, ax=None):
     """Sobol' indices against the base sample size N, with shaded +-conf bands.
 
@@ -182,6 +194,7 @@ def plot_convergence(convergence, output, ax=None):
         lo, hi = group["value"] - group["conf"], group["value"] + group["conf"]
         ax.fill_between(group["N"], lo, hi, color=palette[param], alpha=0.15, linewidth=0)
     ax.set_xscale("log", base=2)
+    ax.xaxis.set_major_formatter(_power_of_two)
     sns.move_legend(ax, "upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
                     fontsize="small")      # outside: the curves fill the plot
     ax.set_xlabel("base sample size N [-]")
