@@ -44,3 +44,11 @@ def test_a_task_without_a_design_is_sent_whole(task):
     from dataclasses import replace
     plain = replace(task, design=None)
     assert plain.for_chunk(2) is plain
+
+
+@pytest.mark.parametrize("i", [-1, 8, 80])
+def test_a_chunk_past_the_last_is_refused_by_name(task, i):
+    # 74 runs in chunks of 10: chunks 0 to 7
+    for call in (task, task.for_chunk, task.table):
+        with pytest.raises(IndexError, match=rf"chunk {i}: this task's chunks are 0 to 7"):
+            call(i)

@@ -66,6 +66,7 @@ class Evaluator:
         """This task with only the design rows that chunk ``i`` reads: what a worker
         pool sends with each chunk, instead of the whole design every time.  The
         rows, and so the numbers, are the same."""
+        self._check_chunk(i)
         if self.design is None:
             return self
         start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
@@ -73,6 +74,12 @@ class Evaluator:
         lo, hi = int(rows.min()), int(rows.max()) + 1
         return replace(self, design=self.design[lo - self.design_start:hi - self.design_start],
                        design_start=lo)
+
+    def _check_chunk(self, i):
+        """IndexError naming the chunks there are, for an ``i`` past them: a chunk
+        beyond the last would otherwise fail deep inside, on an empty selection."""
+        if not 0 <= i < self.n_chunks:
+            raise IndexError(f"chunk {i}: this task's chunks are 0 to {self.n_chunks - 1}")
 
     def unit_rows(self, start, stop):
         if self.design is not None:
@@ -113,6 +120,7 @@ class Evaluator:
 
     def _parts(self, i):
         """(scenario, runs, unit rows) of each scenario that chunk ``i`` spans."""
+        self._check_chunk(i)
         start, stop = i * self.chunk_rows, min((i + 1) * self.chunk_rows, self.n_runs)
         runs = np.arange(start, stop)
         for s_idx in np.unique(runs // self.n_design):
