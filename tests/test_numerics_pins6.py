@@ -47,19 +47,22 @@ def test_a_coast_from_its_end_is_nothing_and_at_rest_checks_the_soil_holds():
     # Poncelet, alpha = 0: (0) at rest on a soil that holds it (F0 = 2 M g s); (1) at rest
     # where F0 = M g s / 2; (2) at 5 m/s = v_lo on that weak soil: nothing to coast, so ok
     # (the soil is judged where the penetrator comes to rest, not here); (3) a coast to
-    # rest.  v_lo as an integer array: the state's speed is float all the same.
-    P = nominal_rows(4)
-    M = P.M0.copy()
-    P["gs"] = np.array([0.5, 2.0, 2.0, 0.5]) * P.F0 / M
-    st = State(np.array([0.0, 0.0, 5.0, 100.0]), np.array([0.1, 0.2, 0.3, 0.4]),
-               np.array([1.0, 2.0, 3.0, 4.0]), np.zeros(4))
-    out, ok = coast.coast(Law("none", True), P, M, st, np.array([0, 0, 5, 0]))
-    np.testing.assert_array_equal(ok, [True, False, True, True])
+    # rest; (4), (5) at rest, M = 4096 kg, F0 - M g s exactly 0 (not held) and 0.5 N
+    # (held).  v_lo as an integer array: the state's speed is float all the same.
+    P = nominal_rows(6)
+    M = np.array([533.0, 533.0, 533.0, 533.0, 4096.0, 4096.0])
+    P["gs"] = np.array([0.5, 2.0, 2.0, 0.5, 1.0, 1.0]) * P.F0 / M
+    P["gs"][5] = (P.F0[5] - 0.5) / M[5]
+    assert P.F0[4] - M[4] * P.gs[4] == 0.0 and 0.0 < P.F0[5] - M[5] * P.gs[5] < 1.0
+    st = State(np.array([0.0, 0.0, 5.0, 100.0, 0.0, 0.0]), np.arange(1, 7) / 10.0,
+               np.arange(1.0, 7.0), np.zeros(6))
+    out, ok = coast.coast(Law("none", True), P, M, st, np.array([0, 0, 5, 0, 0, 0]))
+    np.testing.assert_array_equal(ok, [True, False, True, True, False, True])
     assert out.V.dtype == np.float64
-    np.testing.assert_array_equal(out.V, [0.0, 0.0, 5.0, 0.0])
+    np.testing.assert_array_equal(out.V, [0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(out.t, st.t)       # closed-form rows keep their time
-    np.testing.assert_array_equal(out.omega, np.zeros(4))
-    np.testing.assert_array_equal(out.x[:3], st.x[:3])
+    np.testing.assert_array_equal(out.omega, np.zeros(6))
+    np.testing.assert_array_equal(out.x[[0, 1, 2, 4, 5]], st.x[[0, 1, 2, 4, 5]])
     # row 3: 4 m + M/(2B) log1p(B V^2 / F0'), F0' = F0 - M g s = F0 / 2
     F0p = P.F0[3] / 2
     np.testing.assert_allclose(out.x[3], 4.0 + M[3] / (2 * P.B[3]) * np.log1p(
@@ -97,6 +100,28 @@ def test_a_dynamic_spin_at_rest_or_at_the_coasts_end_keeps_spinning():
     np.testing.assert_array_equal(out.x[[0, 1, 3]], st.x[[0, 1, 3]])
     np.testing.assert_allclose(out.t[2], 0.3004560045338413, **GOLD)
     np.testing.assert_allclose(out.x[2], 46.730274078201674, **GOLD)
+
+
+def test_a_spin_that_outlasts_the_coast_to_rest_keeps_the_coasts_verdict():
+    # dynamic spin with a given I of 1e6 kg m^2, so the spin barely falls (350 rad/s to
+    # rest) and the coast is redone in psi with the coasting invariant's spin; B = 0.5
+    # N s^2/m^2, so the drag dips 28 N below its value at rest around 7.5 m/s.  M g s is
+    # 10 N (0) and 40 N (1) under the drag at rest: both are held at rest, spinning, but
+    # the first crosses the dip, where the weight wins: not ok, whatever the rest says.
+    law = Law("dynamic", True)
+    P = nominal_rows(2, B=0.5)
+    P["I"] = np.full(2, 1e6)
+    M = P.M0.copy()
+    at_rest = drag(law, P, np.zeros(2), np.full(2, 350.0), np.zeros(2))
+    P["gs"] = (at_rest - np.array([10.0, 40.0])) / M
+    st = State(np.full(2, 280.0), np.zeros(2), np.zeros(2), np.full(2, 350.0))
+    out, ok = coast.coast(law, P, M, st, np.zeros(2))
+    np.testing.assert_array_equal(ok, [False, True])
+    np.testing.assert_array_equal(out.V, [0.0, 0.0])
+    assert out.omega[0] > 349.0                          # at rest, still spinning
+    np.testing.assert_allclose([out.t[1], out.x[1], out.omega[1]],
+                               [559.7227152081157, 7953.198164125014, 349.7762311658225],
+                               **GOLD)
 
 
 # --------------------------------------------------------------------------
@@ -163,3 +188,36 @@ def test_solve_sends_the_rows_with_closed_forms_to_them(monkeypatch, engine):
     assert out["status"].dtype == np.int8
     np.testing.assert_array_equal(out["L_vopt"][0], 0.0)   # entry at V_opt: no coast to it
     np.testing.assert_array_equal(out["L_ps"][1], 0.0)     # no propellant: no burn
+
+
+# --------------------------------------------------------------------------
+# _solve_general: both coasts at the entry mass must stop
+# --------------------------------------------------------------------------
+
+def test_the_general_solver_needs_both_coasts_at_the_entry_mass_to_stop():
+    # constant spin, B = 0.5 N s^2/m^2, alpha = 1e-9 /m (so every phase is RK4; the
+    # attenuation adds under 1e-6 N): the drag at 350 rad/s dips 28 N below its value at
+    # rest around 7.5 m/s (F0 Delta / c at rest, falling first where b (a omega - Delta)
+    # < 0).  (0) no propellant, M g s 10 N under the drag at rest: held at rest, but the
+    # coast to rest crosses the dip, where the weight wins (NO_STOP); (1) 150 kg of
+    # propellant, M0 g s 1.2 times the drag at rest and the burnt-out mass held: the
+    # burn's mission would stop, the coast with the engine never fired (L_in) does not
+    # (NO_STOP); (2) the same soil under Earth's gravity: ok, its numbers stored.
+    law = Law("constant", True)
+    P = nominal_rows(3, B=0.5, alpha=1e-9, M_ch=[0.0, 150.0, 18.0])
+    P["V_opt"] = mission.v_opt_numeric(law, P)
+    P["V_ent"] = 1.2 * P.V_opt
+    at_rest = drag(law, P, np.zeros(3), P.omega0, np.zeros(3))
+    P["gs"] = np.array([(at_rest[0] - 10.0) / P.M0[0], 1.2 * at_rest[1] / P.M0[1],
+                        model.G_EARTH])
+    V = np.linspace(0.0, 20.0, 2001)
+    dip = drag(law, P.take(np.zeros(V.size, int)), V, np.full(V.size, 350.0), np.zeros(V.size))
+    assert dip.min() < at_rest[0] - 25.0                          # the weight wins there
+    assert (P.M0[1] - P.M_ch[1]) * P.gs[1] < 0.9 * at_rest[1]     # the burnt-out mass held
+    out = mission.solve(law, "matched", P)
+    np.testing.assert_array_equal(out["status"], [1, 1, 0])       # NO_STOP, NO_STOP, ok
+    for k, want in dict(L_in=609.1427657207471, L_vopt=129.51937126241785,
+                        L_ps=232.46570564741864, L_v0=460.79807926684225,
+                        L_tot=822.7831561766787, T_ps=0.9588174522053716).items():
+        np.testing.assert_allclose(out[k][2], want, err_msg=k, **GOLD)
+        assert np.isnan(out[k][:2]).all(), k
