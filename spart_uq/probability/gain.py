@@ -10,8 +10,7 @@ import pandas as pd
 from .. import model
 from ..numerics.mission import STATUS
 from ..numerics.rows import NON_FINITE
-from ..numerics.simulate import simulate_arrays
-from ..numerics.simulate import _broadcast, _numeric  # simulate's own input checks
+from ..numerics.simulate import _broadcast, _numeric, simulate_arrays  # and its input checks
 
 TWIN_DRAGS = ("poncelet", "same_law")
 GAS_INPUTS = tuple(model.NOMINAL_GAS)  # k_gas, nu, alpha_crit of Eq. (7)

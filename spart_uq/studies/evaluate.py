@@ -140,10 +140,7 @@ class Evaluator:
         physical values) of scenario ``s_idx``: what a run computes, for callers
         that choose their own points (FORM, subset simulation)."""
         if self.test_model == "ishigami":
-            res = ishigami(values)
-            for e in self.events:
-                res[e.name] = e.indicator(res[e.output].to_numpy())
-            return res
+            return self._with_events(ishigami(values))
         return as_frame(self._output_arrays(s_idx, values))
 
     def _output_arrays(self, s_idx, values):
@@ -154,8 +151,12 @@ class Evaluator:
         else:
             res = simulate_arrays({k: v for k, v in inputs.items() if k not in GAS_INPUTS},
                                   **self.model)
+        return self._with_events(res)
+
+    def _with_events(self, res):
+        """``res`` (a dict of arrays or a DataFrame) with each event's 0/1 column added."""
         for e in self.events:
-            res[e.name] = e.indicator(res[e.output])
+            res[e.name] = e.indicator(np.asarray(res[e.output]))
         return res
 
     def _values(self, runs, u):
