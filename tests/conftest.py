@@ -69,6 +69,7 @@ QUICK = {
     "test_closed_form.py": (),
     "test_probability_pins.py": (),
     "test_gauss_tables.py": (),
+    "test_reference_pins.py": (),
     "test_chunk_task.py": (),
     "test_summary_select.py": (),
     "test_golden.py": (),   # its slow tests (they run studies) mark themselves
