@@ -124,6 +124,28 @@ def test_a_spin_that_outlasts_the_coast_to_rest_keeps_the_coasts_verdict():
                                **GOLD)
 
 
+def test_a_fixed_spin_law_takes_its_spin_from_the_law_not_the_state():
+    # The state's spin is the dynamic law's variable; 'constant' spins at omega0 and
+    # 'none' not at all, whatever the state carries (here 0 and 7 rad/s).  At rest under
+    # constant spin, M g s between the drag at rest at omega0 = 350 rad/s and at 0: not
+    # held (the drag at omega0 decides); a coast from 100 m/s ends at omega0.
+    P = nominal_rows(2)
+    M = P.M0.copy()
+    law = Law("constant", True)
+    spun = drag(law, P, np.zeros(2), P.omega0, np.zeros(2))
+    still = drag(law, P, np.zeros(2), np.zeros(2), np.zeros(2))
+    P["gs"] = 0.5 * (spun + still) / M
+    st = State(np.array([0.0, 100.0]), np.zeros(2), np.zeros(2), np.zeros(2))
+    out, ok = coast.coast(law, P, M, st, np.zeros(2))
+    np.testing.assert_array_equal(ok, [False, False])
+    np.testing.assert_array_equal(out.omega, [350.0, 350.0])
+    out, ok = coast.coast(Law("none", True), nominal_rows(1), M[:1],
+                          State(np.array([100.0]), np.zeros(1), np.zeros(1), np.array([7.0])),
+                          np.zeros(1))
+    np.testing.assert_array_equal(out.omega, [0.0])
+    assert ok.all()
+
+
 # --------------------------------------------------------------------------
 # coast_rk: a net force of 0.5 N and of exactly 0
 # --------------------------------------------------------------------------
