@@ -17,6 +17,8 @@ method promises, where there is one.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -193,23 +195,70 @@ def test_solve_sends_the_rows_with_closed_forms_to_them(monkeypatch, engine):
     # (1) no propellant (closed: nothing burns); (2) a matched burn whose thrust R could
     # not move the penetrator from rest (closed all the same: R is read only in a climb;
     # for the fixed-thrust engine, not collocation's: general); (3) entry above V_opt;
-    # (4) entry below V_opt (general: the climb).  A block of both kinds is split, and
-    # its status is int8 as a closed block's.
-    P = nominal_rows(5, omega0=300.0)
+    # (4) entry below V_opt (general: the climb); (5) a thrust that moves the burnt-out
+    # penetrator from rest only because the spin omega0 lowers the drag at rest (the
+    # collocation's test takes the law's spin: closed); (6) no propellant and R = 0
+    # (closed, without a numpy warning); (7) a thrust that moves the penetrator from rest
+    # at entry but not once burnt out, 100 kg lighter (the fixed-thrust burn: general);
+    # (8) R = 0.5 N and 10 g of propellant, M g s 0.1 N under the drag at rest at M0 and
+    # the net push at rest 0 at M0 - 7.5 g: the burnt-out M0 - 10 g does not move from
+    # rest (general; a burn of M_ch I_sp / R, not M_ch I_sp / 1 N, ends at that mass);
+    # NO_STOP: the drag at omega0 dips more than 0.1 N below its value at rest.
+    # A block of both kinds is split, and its status is int8 as a closed block's.
+    n = 9
+    P = nominal_rows(n, omega0=300.0)
     law = Law("constant", True)
     P["V_opt"] = mission.v_opt_numeric(law, P)
-    P["V_ent"] = P.V_opt * np.array([1.0, 1.2, 1.3, 1.4, 0.8])
-    P["M_ch"] = np.array([18.0, 0.0, 18.0, 18.0, 18.0])
-    P["R"] = np.array([50300.0, 50300.0, 1000.0, 50300.0, 50300.0])
+    P["V_ent"] = P.V_opt * np.array([1.0, 1.2, 1.3, 1.4, 0.8, 1.6, 1.5, 1.7, 1.8])
+    P["M_ch"] = np.array([18.0, 0.0, 18.0, 18.0, 18.0, 18.0, 0.0, 100.0, 0.01])
+    spun = drag(law, P, np.zeros(n), P.omega0, np.zeros(n))   # F0 Delta / c at rest
+    still = drag(law, P, np.zeros(n), np.zeros(n), np.zeros(n))
+    thrust = 1.0 - P.k_rot          # the net share of R along the path
+    weight_end = (P.M0 - P.M_ch) * P.gs
+    R = np.array([50300.0, 50300.0, 1000.0, 50300.0, 50300.0, 0.0, 0.0, 0.0, 0.5])
+    R[5] = (spun[5] - weight_end[5] + 300.0) / thrust[5]      # 300 N to spare
+    assert thrust[5] * R[5] - still[5] + weight_end[5] < 0.0  # not without spin
+    R[7] = (spun[7] - weight_end[7] - 300.0) / thrust[7]      # 300 N short, once burnt out
+    assert thrust[7] * R[7] - spun[7] + P.M0[7] * P.gs[7] > 0.0
+    P["R"] = R
+    P["gs"][8] = (spun[8] - thrust[8] * 0.5) / (P.M0[8] - 0.0075)
+    V = np.linspace(0.0, 5.0, 501)
+    low = drag(law, P.take(np.full(V.size, 8)), V, np.full(V.size, 300.0), np.zeros(V.size))
+    assert low.min() < P.M0[8] * P.gs[8] < spun[8]          # held at rest, not in the dip
     seen = spy_paths(monkeypatch)
-    out = mission.solve(law, engine, P)
-    closed = [0, 1, 2, 3] if engine == "matched" else [0, 1, 3]
-    general = [4] if engine == "matched" else [2, 4]
+    # row 8 alone: in one block with row 2, its fixed-thrust burn (not ok) overflows
+    # on the way (numpy warnings, not numbers: each row's numbers are its own)
+    outs = []
+    for rows in (np.arange(8), [8]):
+        with warnings.catch_warnings():   # e.g. row 6's burn time is 0 / 1 N, not 0 / 0
+            warnings.simplefilter("error")
+            outs.append(mission.solve(law, engine, P.take(rows)))
+    out = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+    closed = [0, 1, 2, 3, 5, 6, 7, 8] if engine == "matched" else [0, 1, 3, 5, 6]
+    general = [4] if engine == "matched" else [2, 4, 7, 8]
     assert seen["closed"] == P.V_ent[closed].tolist()
     assert seen["general"] == P.V_ent[general].tolist()
-    assert out["status"].dtype == np.int8
+    assert all(o["status"].dtype == np.int8 for o in outs)
+    np.testing.assert_array_equal(out["status"], [0, 0, 0, 0, 0, 0, 0, 0, 1])  # (8): the dip
     np.testing.assert_array_equal(out["L_vopt"][0], 0.0)   # entry at V_opt: no coast to it
-    np.testing.assert_array_equal(out["L_ps"][1], 0.0)     # no propellant: no burn
+    np.testing.assert_array_equal(out["L_ps"][[1, 6]], 0.0)  # no propellant: no burn
+
+
+def test_a_dynamic_spin_stopping_before_v_opt_takes_the_closed_forms(monkeypatch):
+    # dynamic spin, the fixed-thrust engine: the nominal spin (350 rad/s) stops at 200,
+    # 320 and 520 m/s from entries at 280, 400 and 600 m/s, long before V_opt (51 m/s), so
+    # the burn is collocation's at spin 0 and every row is closed-form (the spin-down,
+    # then _solve_closed from where the spin stopped): none is general
+    law = Law("dynamic", True)
+    P = nominal_rows(3)
+    P["V_opt"] = mission.v_opt_numeric(law, P)
+    P["V_ent"] = np.array([280.0, 400.0, 600.0])
+    seen = spy_paths(monkeypatch)
+    out = mission.solve(law, "constant_thrust", P)
+    assert seen["general"] == []
+    np.testing.assert_allclose(seen["closed"], [200.18976595, 319.81499438, 519.63323393],
+                               rtol=1e-8)
+    np.testing.assert_array_equal(out["status"], np.zeros(3))
 
 
 # --------------------------------------------------------------------------
