@@ -391,6 +391,13 @@ def test_reference_mission_gives_its_stored_numbers(name, rtol):
     assert [float(got[k]) for k in KEYS] == pytest.approx(GOLDEN[name, rtol], rel=1e-12, abs=0)
 
 
+def test_the_defaults_are_constant_spin_and_the_matched_engine():
+    # every other call names them
+    got = reference_mission({}, V_opt=V_NOM)
+    assert ([float(got[k]) for k in KEYS]
+            == pytest.approx(GOLDEN["nominal constant matched", 1e-11], rel=1e-12, abs=0))
+
+
 class _Step:
     """solve_ivp's solution as _missed_crossing reads it: the step ends ``t`` and a
     dense output whose speed is ``speed(s)`` [m/s]."""
