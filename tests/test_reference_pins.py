@@ -6,8 +6,8 @@ against simulate, at 1e-6 (tests/_reference_check.py), so a change of its method
 tolerances, or of a switch (a frozen spin, a penetrator at rest, the speed's extrema)
 that moves its numbers by less than that, passed every test.  Here:
 
-- every output of :func:`reference_mission` is stored for 29 trajectories (each spin
-  law and engine at the nominal row, a given I, no charge, and the stalls, restarts,
+- every output of :func:`reference_mission` is stored for 31 trajectories (each spin
+  law and engine at the nominal row, a given I, no charge or 0.5 kg, and the stalls, restarts,
   spin-downs and the peak above V_opt of tests/test_edge_regimes.py, and trajectories
   on the switches' edges: a start from rest, an entry at 0.5 m/s, a spin of
   0.5 rad/s) at three tolerances: 1e-11 (its default) and 1e-6 and 1e-3, where the
@@ -38,8 +38,11 @@ SCENARIOS = {
     **{f"nominal {s} {e}": ({}, V_NOM, s, e, True)
        for s in ("none", "constant", "routh", "dynamic") for e in ("matched", "constant_thrust")},
     # M_ch = 0: one coast, omega_end from the spin law at M0
+    "no charge constant": ({"M_ch": 0.0}, V_NOM, "constant", "matched", True),
     "no charge routh": ({"M_ch": 0.0}, V_NOM, "routh", "matched", True),
     "no charge dynamic": ({"M_ch": 0.0}, V_NOM, "dynamic", "matched", False),
+    # half a kilogram of charge: a burn all the same
+    "half a kilogram of charge": ({"M_ch": 0.5}, V_NOM, "constant", "matched", True),
     # a given moment of inertia in place of a mu M
     "given I routh": ({"I": 0.3}, V_NOM, "routh", "matched", True),
     "given I dynamic": ({"I": 0.3, "k_rot": 0.2}, V_NOM, "dynamic", "constant_thrust", True),
@@ -122,6 +125,10 @@ SCENARIOS = {
                          "matched", False),
 }
 RTOLS = (1e-11, 1e-6, 1e-3)
+#: the trajectories also stored with solve_ivp's RK45 (at rtol 1e-6): the method reaches
+#: each segment (the coasts, the climb, the burns, the coast of a charge-free row)
+RK45 = ("nominal constant matched", "nominal dynamic constant_thrust", "peak above V_opt",
+        "no charge constant")
 
 GOLDEN = {
     ('nominal none matched', 1e-11): (
@@ -196,6 +203,12 @@ GOLDEN = {
     ('nominal dynamic constant_thrust', 0.001): (
         91.69719475941633, 72.15611419562568, 46.588376515553406, 18.656088113561452,
         137.40057882474053, 0.9375745526838967, 0.0),
+    ('no charge constant', 1e-11): (
+        93.71272331587215, 93.71272331587215, 0.0, 0.0, 93.71272331587215, 0.0, 350.0),
+    ('no charge constant', 1e-06): (
+        93.71272165365366, 93.71272165365366, 0.0, 0.0, 93.71272165365366, 0.0, 350.0),
+    ('no charge constant', 0.001): (
+        93.71260058495751, 93.71260058495751, 0.0, 0.0, 93.71260058495751, 0.0, 350.0),
     ('no charge routh', 1e-11): (
         94.41161014862706, 94.41161014862706, 0.0, 0.0, 94.41161014862706, 0.0, 0.0),
     ('no charge routh', 1e-06): (
@@ -208,6 +221,15 @@ GOLDEN = {
         86.59015504407614, 86.59015504407614, 0.0, 0.0, 86.59015504407614, 0.0, 0.0),
     ('no charge dynamic', 0.001): (
         86.59031576241931, 86.59031576241931, 0.0, 0.0, 86.59031576241931, 0.0, 0.0),
+    ('half a kilogram of charge', 1e-11): (
+        93.71272331593, 73.59361632670168, 1.327675761487484, 20.097073161919894,
+        95.01836525010906, 0.02665120300280266, 350.0),
+    ('half a kilogram of charge', 1e-06): (
+        93.71272287143444, 73.59361652618928, 1.3276757614873986, 20.097072517723333,
+        95.01836480540001, 0.026651203002800994, 350.0),
+    ('half a kilogram of charge', 0.001): (
+        93.7130021856347, 73.5935503811908, 1.3276757614873276, 20.097418531029263,
+        95.01864467370739, 0.02665120300279955, 350.0),
     ('given I routh', 1e-11): (
         108.89459654799988, 88.05126143160487, 51.1086965883062, 19.98081355675467,
         159.14077157666574, 1.025934409209619, 0.0),
@@ -377,6 +399,19 @@ GOLDEN = {
         86.45014136674064, 69.53726354598987, 36.29822278830514, 16.341657912510982,
         122.177144246806, 0.7259644557661028, 0.0),
 }
+GOLDEN_RK45 = {
+    'nominal constant matched': (
+        93.71280877101161, 73.59367912041287, 47.710487435886776, 19.330295313748323,
+        140.63446187004797, 0.9577201926107971, 350.0),
+    'nominal dynamic constant_thrust': (
+        91.69678606529723, 72.15602187042388, 46.588371266980886, 18.655817971315955,
+        137.40021110872073, 0.9375745526838966, 0.0),
+    'peak above V_opt': (
+        2.091185037708712, 0.0, 379.4055743806806, 5.577994298261331, 384.98356867894194,
+        7.212172886410658, 0.0),
+    'no charge constant': (
+        93.71280361070761, 93.71280361070761, 0.0, 0.0, 93.71280361070761, 0.0, 350.0),
+}
 
 
 KEYS = ("L_in", "L_vopt", "L_ps", "L_v0", "L_tot", "T_ps", "omega_end")
@@ -389,6 +424,14 @@ def test_reference_mission_gives_its_stored_numbers(name, rtol):
                             rtol=rtol)
     # abs=0: a stored 0.0 (no coast to V_opt, a spin stopped) is exactly 0
     assert [float(got[k]) for k in KEYS] == pytest.approx(GOLDEN[name, rtol], rel=1e-12, abs=0)
+
+
+@pytest.mark.parametrize("name", list(GOLDEN_RK45))
+def test_the_method_reaches_every_segment(name):
+    inputs, V_opt, spin, engine, gravity = SCENARIOS[name]
+    got = reference_mission(inputs, V_opt=V_opt, spin=spin, engine=engine, gravity=gravity,
+                            rtol=1e-6, method="RK45")
+    assert [float(got[k]) for k in KEYS] == pytest.approx(GOLDEN_RK45[name], rel=1e-12, abs=0)
 
 
 def test_the_defaults_are_constant_spin_and_the_matched_engine():
