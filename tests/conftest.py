@@ -46,6 +46,7 @@ QUICK = {
     "test_sobol_design.py": (),
     "test_sobol_sequence.py": (),
     "test_cubic_polish.py": (),
+    "test_cli_exit.py": (),
     "test_model.py": (),
     "test_model_pins.py": (),
     "test_store_pins.py": (),
