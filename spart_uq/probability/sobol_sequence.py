@@ -46,29 +46,28 @@ def direction_numbers(d, bits=BITS):
         return None
     poly, vinit = (t[:d] for t in tables)
     v = np.zeros((d, bits), np.uint64)
-    v[0] = 1
+    v[0] = 1      # dimension 1's polynomial is 1, of degree 0: every number stays 1
     m = np.array([int(p).bit_length() - 1 for p in poly])   # each polynomial's degree
     for j in range(bits):
-        # the first m columns of a row are its initial numbers, the others follow
+        # the first m numbers of a dimension are its initial ones, the others follow
         # from the m before them: v_j = v_(j-m) ^ XOR_k [bit m-1-k of p] 2^(k+1) v_(j-k-1)
-        init = (np.arange(d) > 0) & (j < m)
+        init = j < m
         if init.any():
             v[init, j] = vinit[init, j]
-        rec = np.nonzero((np.arange(d) > 0) & (j >= m))[0]
-        if rec.size:
-            mr, pr = m[rec], poly[rec]
-            new = v[rec, j - mr]
-            for k in range(int(mr.max())):
-                use = (k < mr) & (((pr >> np.maximum(mr - 1 - k, 0).astype(np.uint64))
-                                   & np.uint64(1)) == 1)
-                prev = v[rec, np.maximum(j - k - 1, 0)]
-                new = new ^ np.where(use, prev << np.uint64(k + 1), np.uint64(0))
-            v[rec, j] = new
+        rec = np.nonzero(~init)[0]
+        mr, pr = m[rec], poly[rec]
+        new = v[rec, j - mr]
+        for k in range(int(mr.max())):
+            sel = mr > k
+            bit = (pr[sel] >> (mr[sel] - 1 - k).astype(np.uint64)) & np.uint64(1)
+            new[sel] ^= np.where(bit == 1, v[rec[sel], j - k - 1] << np.uint64(k + 1),
+                                 np.uint64(0))
+        v[rec, j] = new
     return v << np.arange(bits - 1, -1, -1, dtype=np.uint64)
 
 
 def _scramble(v, rng, bits=BITS):
-    """(scrambled direction numbers, shift): Owen's linear matrix scramble and a
+    """(scrambled direction numbers, shift): the linear matrix scramble (Matoušek's) and a
     digital shift, from ``rng`` in scipy's order of draws (the shift first)."""
     d = v.shape[0]
     shift = rng.integers(2, size=(d, bits), dtype=np.uint32) @ (2 ** np.arange(bits, dtype=np.uint32))
@@ -102,7 +101,7 @@ def scrambled_sobol(d, n, seed):
     gray = np.arange(n, dtype=np.uint64)
     gray ^= gray >> np.uint64(1)
     quasi = np.broadcast_to(shift.astype(np.uint64), (n, d)).copy()
-    for b in range(max(int(n - 1).bit_length(), 0)):
+    for b in range(int(n).bit_length()):   # every bit of a Gray code below 2^bits(n)
         on = ((gray >> np.uint64(b)) & np.uint64(1)).astype(bool)
         quasi[on] ^= sv[:, b]
     return quasi.astype(np.float64) * (1.0 / 2 ** BITS)
