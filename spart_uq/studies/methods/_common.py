@@ -63,27 +63,35 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     The base variant writes into the output folder, the others into
     ``variants/<name>/``.  ``result.timings`` gets each variant's model runs and
     analysis, and their totals ``model [s]`` and ``analysis [s]``.  A variant's
-    analysis runs in a thread beside the next variant's model runs, while this
+    analysis runs in a thread beside the next variants' model runs, while this
     process would only wait for its workers (not for the last variant, nor above
     :data:`OVERLAP_RUNS` runs, whose analysis memory should not add to the
-    workers'); the tables are written and recorded in the variants' order.
+    workers').  One thread takes the analyses in turn, so that the next model
+    runs start as soon as a variant's are done, never waiting for an analysis,
+    and no two analyses share the process's warning filters; the tables are
+    written and recorded in the variants' order.
     """
     _import_report_modules()
-    pending = None
-    for k, (name, mdl, gain) in enumerate(study.variants):
-        folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
-        last = k == len(study.variants) - 1
-        ev = model_runs(study, name, mdl, gain, folder, result, opts, design, source, columns,
-                        last)
-        if pending is not None:
-            record_variant(study, result, *pending.result())
-        job = _Analysis(study, name, mdl, gain, folder, ev, analyse)
-        if last or ev.n_runs > OVERLAP_RUNS:
-            job.run()
-            record_variant(study, result, *job.result())
-            pending = None
-        else:
-            pending = job.start()
+    queue, pending = _AnalysisThread(), []
+    try:
+        for k, (name, mdl, gain) in enumerate(study.variants):
+            folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
+            last = k == len(study.variants) - 1
+            ev = model_runs(study, name, mdl, gain, folder, result, opts, design, source,
+                            columns, last)
+            while pending and pending[0].finished.is_set():   # those done meanwhile
+                record_variant(study, result, *pending.pop(0).result())
+            job = _Analysis(study, name, mdl, gain, folder, ev, analyse)
+            if last or ev.n_runs > OVERLAP_RUNS:
+                for earlier in pending:
+                    record_variant(study, result, *earlier.result())
+                pending.clear()
+                job.run()
+                record_variant(study, result, *job.result())
+            else:
+                pending.append(queue.submit(job))
+    finally:
+        queue.close()
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
@@ -119,36 +127,69 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
 
 
 class _Analysis:
-    """``analyse(study, folder, ev)`` of one variant, here or in a thread."""
+    """``analyse(study, folder, ev)`` of one variant, here or in :class:`_AnalysisThread`."""
 
     def __init__(self, study, name, mdl, gain, folder, ev, analyse):
         self.args = (study, folder, ev)
         self.variant = (name, mdl, gain, folder, ev)
-        self.analyse, self.out, self.error, self.thread = analyse, None, None, None
+        self.analyse, self.out, self.error = analyse, None, None
+        self.finished = threading.Event()
 
     def run(self):
         t = time.perf_counter()
         try:
-            self.out = (self.analyse(*self.args), time.perf_counter() - t)
+            tables = self.analyse(*self.args)
+            seconds = time.perf_counter() - t
+            # the base variant's runs for the figures, read here too, not between model runs
+            _, folder, ev = self.args
+            sample = figure_sample(folder, ev.n_chunks) if self.variant[0] == "base" else None
+            self.out = (tables, seconds, sample)
         except BaseException as e:   # raised in the caller's thread, by result()
             self.error = e
-
-    def start(self):
-        self.thread = threading.Thread(target=self.run, name="analysis", daemon=True)
-        self.thread.start()
-        return self
+        finally:
+            self.finished.set()
 
     def result(self):
-        """(name, mdl, gain, folder, ev, tables, seconds), or the analysis's error."""
-        if self.thread is not None:
-            self.thread.join()
+        """(name, mdl, gain, folder, ev, tables, seconds, figure sample), or the
+        analysis's error."""
+        self.finished.wait()
         if self.error is not None:
             raise self.error
         return (*self.variant, *self.out)
 
 
-def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds):
-    """A variant's tables written to ``folder`` and recorded in ``result``."""
+class _AnalysisThread:
+    """One daemon thread that runs the analyses submitted to it, in turn.
+
+    Daemon: a Ctrl-C in the main thread ends the command without waiting for an
+    analysis whose tables would not be written anyway.
+    """
+
+    def __init__(self):
+        self.jobs, self.thread = None, None
+
+    def submit(self, job):
+        if self.thread is None:
+            import queue
+            self.jobs = queue.SimpleQueue()
+            self.thread = threading.Thread(target=self._work, name="analysis", daemon=True)
+            self.thread.start()
+        self.jobs.put(job)
+        return job
+
+    def _work(self):
+        while (job := self.jobs.get()) is not None:
+            job.run()
+
+    def close(self):
+        """No more jobs: the thread ends after those it has."""
+        if self.thread is not None:
+            self.jobs.put(None)
+
+
+def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds, sample=None):
+    """A variant's tables written to ``folder`` and recorded in ``result`` (the base
+    variant's ``sample`` of runs too, for the figures)."""
     result.timings[f"{name}: analysis [s]"] = seconds
     t = time.perf_counter()
     for key, df in tables.items():
@@ -158,7 +199,7 @@ def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds):
                                      + time.perf_counter() - t)
     result.variants.append((name, mdl, gain, tables["summary"]))
     if name == "base":
-        result.sample = figure_sample(folder, ev.n_chunks)
+        result.sample = sample
 
 
 def _map_outputs(fn, outputs, n_rows, threads_from=1_000_000):
