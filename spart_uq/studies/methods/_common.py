@@ -72,7 +72,7 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     written and recorded in the variants' order.
     """
     _import_report_modules()
-    queue, pending = _AnalysisThread(), []
+    analyses, pending = _AnalysisThread(), []
     try:
         for k, (name, mdl, gain) in enumerate(study.variants):
             folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
@@ -89,9 +89,9 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
                 job.run()
                 record_variant(study, result, *job.result())
             else:
-                pending.append(queue.submit(job))
+                pending.append(analyses.submit(job))
     finally:
-        queue.close()
+        analyses.close()
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
