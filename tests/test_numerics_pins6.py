@@ -126,6 +126,29 @@ def test_a_spin_that_outlasts_the_coast_to_rest_keeps_the_coasts_verdict():
                                **GOLD)
 
 
+def test_a_spin_down_whose_stages_pass_rest_is_redone_in_psi():
+    # dynamic spin, I = 2064 kg m^2, B = 0.214 N s^2/m^2, from 133 m/s at 20.7 rad/s: the
+    # penetrator stops before its spin does, and the spin-down in omega passes rest
+    # inside a step (a stage below 0 m/s) yet ends at a speed >= 0 from the diverged
+    # path; the row is redone in psi all the same (202 m, still spinning at 20.05 rad/s,
+    # by the coasting invariant), not left at the diverged path's -3.4e5 m.  The inputs
+    # are one row of a scan of 4,000 random rows, kept to the bit: the stage's sign is a
+    # knife edge.
+    law = Law("dynamic", True)
+    P = nominal_rows(1, B=0.21376235474624272)
+    P["I"] = np.array([2064.127297431165])
+    M = P.M0.copy()
+    st = State(np.array([133.23447454357398]), np.zeros(1), np.zeros(1),
+               np.array([20.679219279733427]))
+    out, ok = coast.coast(law, P, M, st, np.zeros(1))
+    assert ok.all()
+    np.testing.assert_allclose([out.x[0], out.t[0], out.omega[0]],
+                               [202.35801562073638, 3.097431238537401, 20.054125677803203],
+                               **GOLD)
+    invariant = st.omega + P.mu * M * ((0.0 - st.V) - P.gs * out.t) / P.I
+    np.testing.assert_allclose(out.omega, invariant, rtol=1e-12)
+
+
 def test_a_fixed_spin_law_takes_its_spin_from_the_law_not_the_state():
     # The state's spin is the dynamic law's variable; 'constant' spins at omega0 and
     # 'none' not at all, whatever the state carries (here 0 and 7 rad/s).  At rest under
