@@ -58,11 +58,27 @@ PINNED = [[0.7326347911730409, 0.28232098277658224, 0.12710404116660357],
 
 
 def test_a_count_not_a_power_of_2_warns_as_scipy_does():
-    with pytest.warns(UserWarning, match="power of 2"):
-        sobol_sequence.scrambled_sobol(3, 48, 7)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sobol_sequence.scrambled_sobol(3, 64, 7)
+    with warnings.catch_warnings(record=True) as theirs:
+        warnings.simplefilter("always")
+        qmc.Sobol(d=3, scramble=True, seed=7).random(48)
+    for n in (3, 48, 100):
+        with warnings.catch_warnings(record=True) as ours:
+            warnings.simplefilter("always")
+            sobol_sequence.scrambled_sobol(3, n, 7)
+        assert [str(w.message) for w in ours] == [str(w.message) for w in theirs]
+        assert ours[0].category is UserWarning
+        assert ours[0].filename == __file__    # the caller's line, as scipy's stacklevel
+    for n in (1, 2, 4, 64):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            sobol_sequence.scrambled_sobol(3, n, 7)
+
+
+def test_with_scipys_data_file_scipys_engine_is_not_used(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("qmc.Sobol called")
+    monkeypatch.setattr(qmc, "Sobol", refuse)
+    assert sobol_sequence.scrambled_sobol(5, 16, 3).shape == (16, 5)
 
 
 def test_without_scipys_data_file_scipys_engine_gives_the_same_points(monkeypatch):
