@@ -6,13 +6,13 @@ against simulate, at 1e-6 (tests/_reference_check.py), so a change of its method
 tolerances, or of a switch (a frozen spin, a penetrator at rest, the speed's extrema)
 that moves its numbers by less than that, passed every test.  Here:
 
-- every output of :func:`reference_mission` is stored for 31 trajectories (each spin
-  law and engine at the nominal row, a given I, no charge or 0.5 kg, and the stalls, restarts,
-  spin-downs and the peak above V_opt of tests/test_edge_regimes.py, and trajectories
-  on the switches' edges: a start from rest, an entry at 0.5 m/s, a spin of
-  0.5 rad/s) at three tolerances: 1e-11 (its default) and 1e-6 and 1e-3, where the
-  steps are long and a stop at an extremum or a switch moves the numbers far above
-  rounding;
+- every output of :func:`reference_mission` is stored for 35 trajectories (each spin
+  law and engine at the nominal row; a given I; no charge, 0.5 kg of it, a penetrator
+  of 1 kg; an entry at V_opt; the stalls, restarts, spin-downs and the peak above V_opt
+  of tests/test_edge_regimes.py; and trajectories on the switches' edges: a start from
+  rest, an entry at 0.5 m/s, a spin of 0.5 rad/s) at three tolerances: 1e-11 (its
+  default), and 1e-6 and 1e-3, where the steps are long and a stop at an extremum or a
+  switch moves the numbers far above rounding; four of them with RK45 too;
 - :func:`_missed_crossing` on speeds written out, and the tolerance of its root search;
 - :func:`_net_force_at_rest` against Eq. (1) written out, at spins under 1 rad/s;
 - the guard of :func:`_segment`'s loop, and the extremum it looks for after a restart.
@@ -38,11 +38,18 @@ SCENARIOS = {
     **{f"nominal {s} {e}": ({}, V_NOM, s, e, True)
        for s in ("none", "constant", "routh", "dynamic") for e in ("matched", "constant_thrust")},
     # M_ch = 0: one coast, omega_end from the spin law at M0
+    "no charge none": ({"M_ch": 0.0}, V_NOM, "none", "matched", True),
     "no charge constant": ({"M_ch": 0.0}, V_NOM, "constant", "matched", True),
     "no charge routh": ({"M_ch": 0.0}, V_NOM, "routh", "matched", True),
     "no charge dynamic": ({"M_ch": 0.0}, V_NOM, "dynamic", "matched", False),
     # half a kilogram of charge: a burn all the same
     "half a kilogram of charge": ({"M_ch": 0.5}, V_NOM, "constant", "matched", True),
+    # an entry at V_opt itself: no coast to V_opt
+    "entry at V_opt": ({"V_ent": 50.0}, 50.0, "constant", "matched", True),
+    # a penetrator of 1 kg (0.5 kg of it charge): the mass is never a stop before M1
+    **{f"one kilogram{c}": ({"M0": 1.0, "M_ch": m, "F0": 50.0, "B": 0.02, "R": 100.0}, 30.0,
+                            "constant", "constant_thrust", True)
+       for c, m in (("", 0.5), (", no charge", 0.0))},
     # a given moment of inertia in place of a mu M
     "given I routh": ({"I": 0.3}, V_NOM, "routh", "matched", True),
     "given I dynamic": ({"I": 0.3, "k_rot": 0.2}, V_NOM, "dynamic", "constant_thrust", True),
@@ -203,6 +210,12 @@ GOLDEN = {
     ('nominal dynamic constant_thrust', 0.001): (
         91.69719475941633, 72.15611419562568, 46.588376515553406, 18.656088113561452,
         137.40057882474053, 0.9375745526838967, 0.0),
+    ('no charge none', 1e-11): (
+        88.70551079387755, 88.70551079387755, 0.0, 0.0, 88.70551079387755, 0.0, 0.0),
+    ('no charge none', 1e-06): (
+        88.7055095963979, 88.7055095963979, 0.0, 0.0, 88.7055095963979, 0.0, 0.0),
+    ('no charge none', 0.001): (
+        88.70520696662683, 88.70520696662683, 0.0, 0.0, 88.70520696662683, 0.0, 0.0),
     ('no charge constant', 1e-11): (
         93.71272331587215, 93.71272331587215, 0.0, 0.0, 93.71272331587215, 0.0, 350.0),
     ('no charge constant', 1e-06): (
@@ -230,6 +243,30 @@ GOLDEN = {
     ('half a kilogram of charge', 0.001): (
         93.7130021856347, 73.5935503811908, 1.3276757614873276, 20.097418531029263,
         95.01864467370739, 0.02665120300279955, 350.0),
+    ('entry at V_opt', 1e-11): (
+        20.22115720402341, 0.0, 47.693608338231506, 19.428502269429494, 67.122110607661,
+        0.95387216676463, 350.0),
+    ('entry at V_opt', 1e-06): (
+        20.221158148095817, 0.0, 47.69360833823178, 19.4285016647043, 67.12211000293608,
+        0.9538721667646355, 350.0),
+    ('entry at V_opt', 0.001): (
+        20.221160089640158, 0.0, 47.69360833823178, 19.42881767008913, 67.12242600832091,
+        0.9538721667646355, 350.0),
+    ('one kilogram', 1e-11): (
+        97.4840861466315, 87.8707164808975, 696.7989991887736, 10.500718596338515,
+        795.1704342660096, 13.1, 350.0),
+    ('one kilogram', 1e-06): (
+        97.48408672825657, 87.8707175085429, 696.798991545583, 10.500726891730437,
+        795.1704359458563, 13.1, 350.0),
+    ('one kilogram', 0.001): (
+        97.48364337892951, 87.8706933162249, 696.7986674953681, 10.500711201982313,
+        795.1700720135753, 13.1, 350.0),
+    ('one kilogram, no charge', 1e-11): (
+        97.48408614673336, 97.48408614673336, 0.0, 0.0, 97.48408614673336, 0.0, 350.0),
+    ('one kilogram, no charge', 1e-06): (
+        97.48408435209647, 97.48408435209647, 0.0, 0.0, 97.48408435209647, 0.0, 350.0),
+    ('one kilogram, no charge', 0.001): (
+        97.48362701991876, 97.48362701991876, 0.0, 0.0, 97.48362701991876, 0.0, 350.0),
     ('given I routh', 1e-11): (
         108.89459654799988, 88.05126143160487, 51.1086965883062, 19.98081355675467,
         159.14077157666574, 1.025934409209619, 0.0),
