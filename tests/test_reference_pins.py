@@ -6,10 +6,11 @@ against simulate, at 1e-6 (tests/_reference_check.py), so a change of its method
 tolerances, or of a switch (a frozen spin, a penetrator at rest, the speed's extrema)
 that moves its numbers by less than that, passed every test.  Here:
 
-- every output of :func:`reference_mission` is stored for 35 trajectories (each spin
+- every output of :func:`reference_mission` is stored for 38 trajectories (each spin
   law and engine at the nominal row; a given I; no charge, 0.5 kg of it, a penetrator
-  of 1 kg; an entry at V_opt; the stalls, restarts, spin-downs and the peak above V_opt
-  of tests/test_edge_regimes.py; and trajectories on the switches' edges: a start from
+  of 1 kg or 1.5 kg; an entry at V_opt, a V_opt of 1 m/s, a climb that leaves 1e-8 kg;
+  the stalls, restarts, spin-downs and the peak above V_opt of
+  tests/test_edge_regimes.py; and trajectories on the switches' edges: a start from
   rest, an entry at 0.5 m/s, a spin of 0.5 rad/s) at three tolerances: 1e-11 (its
   default), and 1e-6 and 1e-3, where the steps are long and a stop at an extremum or a
   switch moves the numbers far above rounding; four of them with RK45 too;
@@ -50,6 +51,15 @@ SCENARIOS = {
     **{f"one kilogram{c}": ({"M0": 1.0, "M_ch": m, "F0": 50.0, "B": 0.02, "R": 100.0}, 30.0,
                             "constant", "constant_thrust", True)
        for c, m in (("", 0.5), (", no charge", 0.0))},
+    # M1 = 1 kg exactly: the last coast's mass is never a stop
+    "one and a half kilograms": ({"M0": 1.5, "M_ch": 0.5, "F0": 50.0, "B": 0.02, "R": 100.0},
+                                 30.0, "constant", "matched", True),
+    # V_opt = 1 m/s: the matched burn's speed is never a stop
+    "V_opt of 1 m/s": ({}, 1.0, "constant", "matched", True),
+    # the climb to V_opt leaves 1e-8 kg of charge (it takes 44.28011081838531 kg): no
+    # matched burn after it (the rule's margin is 1e-9 M0 = 5.3e-7 kg)
+    "climb leaving 1e-8 kg": ({"V_ent": 10.0, "M_ch": 44.28011082838531}, 50.0, "constant",
+                              "matched", True),
     # a given moment of inertia in place of a mu M
     "given I routh": ({"I": 0.3}, V_NOM, "routh", "matched", True),
     "given I dynamic": ({"I": 0.3, "k_rot": 0.2}, V_NOM, "dynamic", "constant_thrust", True),
@@ -267,6 +277,33 @@ GOLDEN = {
         97.48408435209647, 97.48408435209647, 0.0, 0.0, 97.48408435209647, 0.0, 350.0),
     ('one kilogram, no charge', 0.001): (
         97.48362701991876, 97.48362701991876, 0.0, 0.0, 97.48362701991876, 0.0, 350.0),
+    ('one and a half kilograms', 1e-11): (
+        151.45459037368744, 135.32314229024493, 713.9700645255762, 9.613369665736855,
+        858.906576481558, 23.79900215085254, 350.0),
+    ('one and a half kilograms', 1e-06): (
+        151.4545882459634, 135.32314211200446, 713.9700632508557, 9.613369180028826,
+        858.906574542889, 23.799002108361858, 350.0),
+    ('one and a half kilograms', 0.001): (
+        151.45347177689982, 135.3230681956257, 713.9700645254854, 9.612944749628696,
+        858.9060774707398, 23.799002150849528, 350.0),
+    ('V_opt of 1 m/s', 1e-11): (
+        93.71272331584939, 93.70036619799347, 2.1122028474331955, 0.01184283879310044,
+        95.82441188421977, 2.1122028474332044, 350.0),
+    ('V_opt of 1 m/s', 1e-06): (
+        93.71272213538501, 93.70036501752254, 2.1122028474331955, 0.011842838798756361,
+        95.8244107037545, 2.112202847433207, 350.0),
+    ('V_opt of 1 m/s', 0.001): (
+        93.71270293197678, 93.70034581411431, 2.1122028474331955, 0.011842838798770572,
+        95.82439150034628, 2.112202847433202, 350.0),
+    ('climb leaving 1e-8 kg', 1e-11): (
+        1.2085429992363734, 0.0, 91.78000662168559, 18.28719166654531, 110.0671982882309,
+        2.306439171852274, 350.0),
+    ('climb leaving 1e-8 kg', 1e-06): (
+        1.20854268489971, 0.0, 91.78002435011734, 18.287171424449397, 110.06719577456674,
+        2.3064391723731563, 350.0),
+    ('climb leaving 1e-8 kg', 0.001): (
+        1.2082506094852983, 0.0, 91.78143248092277, 18.28607717945161, 110.06750966037438,
+        2.306439172373153, 350.0),
     ('given I routh', 1e-11): (
         108.89459654799988, 88.05126143160487, 51.1086965883062, 19.98081355675467,
         159.14077157666574, 1.025934409209619, 0.0),
