@@ -91,7 +91,7 @@ TARGETS = {
                   "tests/test_numerics_pins.py", "tests/test_thrust_pins.py",
                   "tests/test_numerics_pins3.py", "tests/test_numerics_pins2.py",
                   "tests/test_numerics_pins4.py", "tests/test_numerics_pins5.py",
-                  "tests/test_gauss_tables.py", "tests/test_numerics_pins6.py",
+                  "tests/test_gauss_tables.py", "tests/test_numerics_pins6.py", "tests/test_cubic_polish.py",
                   "tests/test_reference_pins.py",
                   "-k", "not numba_kernel"]),
 }
