@@ -616,13 +616,15 @@ def test_after_a_restart_from_rest_the_next_extremum_is_a_peak(monkeypatch, name
     assert looked_for == ["trough", "peak"]
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="a defect of the reference, not fixed (docs/mutation.md, sixth "
-                          "session): from rest, when the first step passes the peak, the "
-                          "stall event is found at the start, every time")
 def test_a_burn_from_rest_whose_first_step_passes_its_peak():
     # V_ent = 0, a net force of +0.5 N at rest that the falling weight turns negative
-    # within 12 ms: the penetrator creeps 2.3e-8 m (2.2823e-8 m from V_ent = 1e-12 m/s)
+    # within 12 ms: the penetrator creeps 2.3e-8 m. Until the sixth session the stall
+    # event, armed from rest, found its root at the stretch's own start whenever the
+    # first step passed the peak, and the stretch ran again 200 times (RuntimeError);
+    # a rising speed now arms no stall event, its peak's event stopping it first.
     out = reference_mission({"V_ent": 0.0, "R": 22233.65}, V_opt=50.0, spin="constant",
                             engine="constant_thrust")
-    assert out["L_ps"] == pytest.approx(2.28e-8, rel=1e-2)
+    assert out["L_ps"] == pytest.approx(2.282346477754034e-08, rel=1e-9)   # stored
+    near = reference_mission({"V_ent": 1e-12, "R": 22233.65}, V_opt=50.0, spin="constant",
+                             engine="constant_thrust")
+    assert out["L_ps"] == pytest.approx(near["L_ps"], rel=1e-5)   # 1e-12 m/s changes little

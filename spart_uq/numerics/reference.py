@@ -98,6 +98,12 @@ def _segment(tr, y0, t0, thrust, M_stop, V_stop, t_max, rtol, method="DOP853"):
             rising = fun(t, y)[0] >= 0
         events, tags = _events(tr, thrust, V_stop, M_stop, dynamic, frozen, fixed, resting)
         if fixed and not resting:   # the next extremum of the speed
+            if rising:
+                # a rising speed falls through 0 only after its peak, whose event ends
+                # the stretch first; armed from rest, the stall event would find its
+                # root at the stretch's own start whenever the first step passes both
+                keep = [k for k, tag in enumerate(tags) if tag != "stall"]
+                events, tags = [events[k] for k in keep], [tags[k] for k in keep]
             events, tags = _extremum_event(fun, rising, events, tags)
         sol = _run(fun, y, (t, t_max), events, rtol, method, dense=fixed and not resting)
         y, t = list(sol.y[:, -1]), sol.t[-1]
