@@ -45,3 +45,19 @@ def test_a_simple_root_is_polished_to_rounding():
     # V^3 - 2: the closed form is close; the kept steps reach 2^(1/3) to an ulp
     r = closed([0.0], [0.0], [-2.0])
     assert r[0] == pytest.approx(2.0 ** (1.0 / 3.0), rel=2e-16)
+
+
+@pytest.mark.parametrize("a2,a1,a0,root", [
+    # three well-separated roots, the largest near -Delta's scale; the closed form is off
+    # in its last few digits, Newton's two steps settle it (a third changes no bit).
+    # Stored from this code (the largest of np.roots agrees to 1e-13)
+    (936.2388812093001, 290347.1394526674, 29819623.185264315, -268.5556489322334),
+    (2172.705149031578, 1568330.8945190988, 376074543.38729966, -650.2118934836952),
+    (2004.9169704153694, 1337186.3624890242, 296648919.5866836, -611.9353260084127),
+    (1814.1405030052852, 1094798.5900563775, 219776720.17555472, -557.1069145577197),
+])
+def test_the_polished_largest_root_of_three_separate_ones(a2, a1, a0, root):
+    r = closed([a2], [a1], [a0])
+    assert abs(r[0] - root) <= 4e-15 * abs(root)
+    assert closed([a2], [a1], [a0], polish=3)[0] == r[0]      # settled
+    assert max(np.roots([1.0, a2, a1, a0]).real) == pytest.approx(root, rel=1e-13)
