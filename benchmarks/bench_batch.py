@@ -15,11 +15,19 @@ where taskset exists): the figure for what both cores buy a user.  The benchmark
 also times the worker pool by itself: ``run_chunks`` on the same study's chunk task (evaluate, encode,
 checksum and write each chunk; no samples.parquet, no analysis), in a fresh
 subprocess per worker count.  That is the figure for "two workers against one";
-the whole command is the figure for what a user waits.
+the whole command is the figure for what a user waits.  The pool's time
+includes its workers' start (the forkserver's preload), which one worker does
+not pay, so its ratio is below that of the chunks alone.
+
+Each run's folder (1.4 GB at 10^7 runs) is removed, and the page cache's dirty
+pages flushed, before the next run starts: left in place, the later runs met
+the kernel writing the earlier ones back.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -76,6 +84,26 @@ def run(study, out, jobs, one_core=False):
     return wall, model_s, peak[0]
 
 
+def results_of(out):
+    """(summary.csv's bytes, SHA-256 of samples.parquet's run, L_tot and G columns) of a run."""
+    digest = hashlib.sha256()
+    frame = pd.read_parquet(out / "samples.parquet", columns=["run", "L_tot", "G"])
+    for column in frame.columns:
+        digest.update(frame[column].to_numpy().tobytes())
+    return (out / "summary.csv").read_bytes(), digest.hexdigest()
+
+
+def settle(out):
+    """Remove a run's folder and flush the page cache's dirty pages, outside the timings.
+
+    A 10^7-run folder is 1.4 GB; left in place, the runs after it meet the kernel
+    writing it back, and took up to 2 s longer (docs/benchmarks.md, session 6). A
+    user's ``--fresh`` removes the earlier run's chunks too.
+    """
+    shutil.rmtree(out, ignore_errors=True)
+    os.sync()
+
+
 POOL_ONLY = """
 import sys, time
 from spart_uq.runner import run_chunks
@@ -114,8 +142,11 @@ def main():
         study.write_text(text)
         res = {}
         one = shutil.which("taskset") is not None
+        kept = {}
         for key, jobs in ((("core0", 1),) if one else ()) + ((1, 1), (2, 2)):
             res[key] = run(study, tmp / f"jobs{key}", jobs, one_core=key == "core0")
+            kept[key] = results_of(tmp / f"jobs{key}")
+            settle(tmp / f"jobs{key}")
             wall, model_s, peak = res[key]
             label = "taskset -c 0 --jobs 1" if key == "core0" else f"--jobs {jobs}"
             print(f"{label:22s}: wall {wall:7.1f} s, model runs {model_s:7.1f} s = "
@@ -123,10 +154,6 @@ def main():
         if one:
             print(f"speed-up, whole command, 2 workers on 2 cores against taskset -c 0 --jobs 1: "
                   f"{res['core0'][0] / res[2][0]:.2f}x (target >= 1.8)")
-        same_summary = (tmp / "jobs1/summary.csv").read_bytes() == \
-            (tmp / "jobs2/summary.csv").read_bytes()
-        a = pd.read_parquet(tmp / "jobs1/samples.parquet", columns=["run", "L_tot", "G"])
-        b = pd.read_parquet(tmp / "jobs2/samples.parquet", columns=["run", "L_tot", "G"])
         print(f"speed-up of 2 workers over 1 in the command's model-run phase: "
               f"{res[1][1] / res[2][1]:.2f}x")
         print(f"speed-up, whole command, --jobs 2 against --jobs 1 (both on every core): "
@@ -134,6 +161,7 @@ def main():
         pool = {}
         for jobs in (1, 2):
             pool[jobs] = pool_only(study, tmp / f"pool{jobs}", jobs)
+            settle(tmp / f"pool{jobs}")
             print(f"worker pool alone, {jobs} worker{'s' if jobs > 1 else ''}: "
                   f"{pool[jobs]:6.1f} s = {args.n / pool[jobs]:,.0f} runs/s "
                   "(run_chunks: chunks computed, encoded, checksummed, written)")
@@ -141,8 +169,8 @@ def main():
               "(target >= 1.7)")
         print(f"peak memory of the process tree with 2 workers: {res[2][2] / 2**30:.2f} GiB "
               "(target < 1.0 GiB)")
-        print(f"identical results: summary.csv {same_summary}, samples (run, L_tot, G) "
-              f"{a.equals(b)}")
+        print(f"identical results: summary.csv {kept[1][0] == kept[2][0]}, samples (run, L_tot, G) "
+              f"{kept[1][1] == kept[2][1]}")
 
 
 if __name__ == "__main__":
