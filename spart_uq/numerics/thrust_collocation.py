@@ -29,14 +29,23 @@ import threading
 
 import numpy as np
 
-_JITABLE = []   # the step's functions, compiled into the kernel (inlined); plain Python else
+_JITABLE = []   # (fn, inline): the kernel's functions for numba; plain Python else
 
 
-def _jitable(fn):
-    """Mark ``fn`` for :func:`_kernel`, which registers it with numba (inlined: the
-    row loop vectorises) only when it builds the kernel: importing numba here
-    made every process pay for it, also those that never run this burn."""
-    _JITABLE.append(fn)
+def _jitable(fn=None, *, inline=True):
+    """Mark ``fn`` for :func:`_kernel`, which registers it with numba only when it
+    builds the kernel: importing numba here made every process pay for it, also
+    those that never run this burn.
+
+    ``inline``: numba inlines ``fn`` into its caller's IR (the step's arithmetic,
+    so that the row loop vectorises).  The loops themselves are not: inlining
+    them too made numba compile the step's body over and over, 45 s of a cold
+    start for one drag law against 9 s, for the same machine code's speed
+    (docs/benchmarks.md).
+    """
+    if fn is None:
+        return lambda f: _jitable(f, inline=inline)
+    _JITABLE.append((fn, inline))
     return fn
 
 # Radau IIA, 3 stages: nodes c = (4 -+ sqrt 6)/10, 1 and the integration matrix A
@@ -144,7 +153,7 @@ def _mesh_step(k, table, tau, j, hu, T, t, n):
     return h
 
 
-@_jitable
+@_jitable(inline=False)
 def _rows_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spin,
                big):  # pragma: no cover - compiled by numba
     """:func:`_numpy_pass` TILE rows at a time, each tile for its rows' largest n."""
@@ -154,7 +163,7 @@ def _rows_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spi
                    gs[s], F0[s], B[s], p[s], c[s], Delta[s], spin, big[s])
 
 
-@_jitable
+@_jitable(inline=False)
 def _tile_pass(V, t, x, tau, j, hu, T, n, M0, m, P0, gs, F0, B, p, c, Delta, spin,
                big):  # pragma: no cover - compiled by numba
     """The steps of the rows of one tile (views: the loops run from 0, so numba drops
@@ -213,8 +222,8 @@ def _kernel(spin):
         if not _compiled:
             import numba
             from numba.extending import register_jitable
-            for fn in _JITABLE:   # returns fn itself, with numba's overload registered
-                register_jitable(inline="always")(fn)
+            for fn, inline in _JITABLE:   # returns fn itself, with numba's overload registered
+                register_jitable(inline="always" if inline else "never")(fn)
             built = {True: kernels._jit(numba, _kernel_spin),
                      False: kernels._jit(numba, _kernel_poncelet)}
             _compiled.update(built)   # in one step: another thread never sees a part
