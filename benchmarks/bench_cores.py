@@ -58,9 +58,15 @@ print(time.perf_counter() - t)
 def timed(code, copies):
     """Seconds of ``code``'s timed part in each of ``copies`` processes started at once."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
-                              text=True) for _ in range(copies)]
-    return [float(p.communicate()[0].split()[-1]) for p in procs]
+    procs = [subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(copies)]
+    outs = [p.communicate() for p in procs]
+    for p, (_, err) in zip(procs, outs):
+        if p.returncode:   # e.g. a Python without numpy: say so, not an IndexError
+            raise SystemExit(f"the timed process failed (exit {p.returncode}; run this "
+                             f"benchmark with the project's Python):\n{err}")
+    return [float(out.split()[-1]) for out, _ in outs]
 
 
 def main(argv=None):
