@@ -40,6 +40,7 @@ CLI_TIMEOUT_S = 600
 #: by its entry here.  Chosen from mutmut's per-test timings (docs/testing.md).
 QUICK = {
     "test_chunk_table.py": (),
+    "test_count_values.py": (),
     "test_fork_memory.py": (),
     "test_required_columns.py": (),
     "test_store_pins2.py": (),

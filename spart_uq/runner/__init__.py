@@ -13,7 +13,7 @@ build on it.
 
 from .errors import ExecutionError, StaleRunError
 from .execute import BACKENDS, RunStats, check_pool_options, run_chunks
-from .reading import chunk_paths, iter_chunks, read_chunks
+from .reading import chunk_paths, count_values, iter_chunks, read_chunks
 from .store import completed_chunks
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "check_pool_options",
     "chunk_paths",
     "completed_chunks",
+    "count_values",
     "iter_chunks",
     "read_chunks",
     "run_chunks",

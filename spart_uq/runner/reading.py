@@ -7,6 +7,7 @@ import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -14,7 +15,7 @@ import pyarrow.parquet as pq
 from .errors import ExecutionError
 from .store import checksum_path, chunk_path
 
-__all__ = ["chunk_paths", "iter_chunks", "read_chunks"]
+__all__ = ["chunk_paths", "count_values", "iter_chunks", "read_chunks"]
 
 _SHOWN = 5  # missing chunk indices named in an error message
 
@@ -92,6 +93,39 @@ def read_chunks(
     # a folder resumed across versions may mix chunks whose columns are optional
     # with chunks whose columns are required (store.required_columns): unify them
     return pa.concat_tables(tables, promote_options="default").to_pandas()
+
+
+def count_values(
+    out_dir: str | os.PathLike,
+    n_chunks: int,
+    column: str,
+    *,
+    verify: bool = True,
+) -> dict:
+    """How often each value of ``column`` occurs over all chunks: {value: count},
+    values that occur only, in the order they first appear in the chunks'
+    dictionaries (a category column's order) or their values.
+
+    Counted on the Arrow arrays, one chunk at a time: a status column's
+    dictionary indices by :func:`numpy.bincount`, without building a pandas
+    Categorical per chunk (which took most of a 10^7-run study's count).
+    Arguments and errors as :func:`iter_chunks`.
+    """
+    import pyarrow.compute as pc   # for a column without a dictionary only
+
+    counts: dict = {}
+    for path in _complete_paths(out_dir, n_chunks):
+        for part in _read_table(path, [column], verify=verify).column(0).chunks:
+            if pa.types.is_dictionary(part.type):
+                n = np.bincount(part.indices.drop_null().to_numpy(),
+                                minlength=len(part.dictionary))
+                pairs = zip(part.dictionary.to_pylist(), n.tolist())
+            else:
+                pairs = ((d["values"], d["counts"]) for d in pc.value_counts(part).to_pylist())
+            for value, k in pairs:
+                if k and value is not None:
+                    counts[value] = counts.get(value, 0) + int(k)
+    return counts
 
 
 def _complete_paths(out_dir: str | os.PathLike, n_chunks: int) -> list[Path]:

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ...probability import analysis
-from ...runner import ExecutionError, iter_chunks, read_chunks, run_chunks
+from ...runner import ExecutionError, count_values, iter_chunks, read_chunks, run_chunks
 from ...runner.assemble import SamplesAssembler
 from ...runner.pools import end_workers
 from ..evaluate import Evaluator
@@ -261,13 +261,9 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
 
 
 def status_counts(folder, n_chunks):
-    """Runs per status, read chunk by chunk."""
-    counts = {}
-    for df in iter_chunks(folder, n_chunks, columns=["status"], verify=False):
-        for k, v in df["status"].value_counts(sort=False).items():  # on the categories
-            if v:
-                counts[str(k)] = counts.get(str(k), 0) + int(v)
-    return pd.DataFrame(sorted(counts.items(), key=lambda kv: -kv[1]),
+    """Runs per status, most frequent first (ties in the categories' order)."""
+    counts = count_values(folder, n_chunks, "status", verify=False)
+    return pd.DataFrame(sorted(((str(k), v) for k, v in counts.items()), key=lambda kv: -kv[1]),
                         columns=["status", "count"])
 
 
