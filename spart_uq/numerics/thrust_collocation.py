@@ -39,9 +39,8 @@ def _jitable(fn=None, *, inline=True):
 
     ``inline``: numba inlines ``fn`` into its caller's IR (the step's arithmetic,
     so that the row loop vectorises).  The loops themselves are not: inlining
-    them too made numba compile the step's body over and over, 45 s of a cold
-    start for one drag law against 9 s, for the same machine code's speed
-    (docs/benchmarks.md).
+    them too made numba type the step's body again at each level, a cold start
+    several times longer for the same machine code's speed (docs/benchmarks.md).
     """
     if fn is None:
         return lambda f: _jitable(f, inline=inline)
