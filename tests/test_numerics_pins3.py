@@ -515,3 +515,26 @@ def test_burn_mesh_counts_steps_in_integers():
     j, hu, n = tc.burn_mesh(T, tau)
     assert n.dtype == np.int64 and j.dtype.kind == "i"
     np.testing.assert_array_equal(n, j + np.maximum(np.ceil((T - tau * tc.THETA[j]) / (T / 4)), 1))
+
+
+def test_the_burns_loops_are_compiled_as_functions_and_only_the_step_inlined():
+    # what _kernel registers with numba: the step's functions inlined into the row loop
+    # (it vectorises), the loops themselves not (inlining them too multiplied numba's
+    # first compilation; docs/benchmarks.md, session 7)
+    from spart_uq.numerics import thrust_collocation as tc
+    assert {fn.__name__: inline for fn, inline in tc._JITABLE} == {
+        "drag_and_slope": True, "_newton": True, "radau_step": True, "_mesh_step": True,
+        "_rows_pass": False, "_tile_pass": False}
+
+    def f():
+        pass
+
+    def g():
+        pass
+
+    n = len(tc._JITABLE)
+    try:
+        assert tc._jitable(f) is f and tc._jitable(inline=False)(g) is g
+        assert tc._JITABLE[n:] == [(f, True), (g, False)]
+    finally:
+        del tc._JITABLE[n:]
