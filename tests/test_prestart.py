@@ -299,3 +299,16 @@ def test_the_command_line_knows_which_methods_run_no_chunks(tmp_path):
     assert terminal._study_method(tmp_path / "missing.toml") is None
     (tmp_path / "bad.toml").write_text("[study\n")
     assert terminal._study_method(tmp_path / "bad.toml") is None
+
+
+def test_the_workers_preload_leaves_out_what_only_the_parent_uses():
+    # every worker is forked from a server that imports worker_preload first; the
+    # progress bars, the figures and dask are the parent's alone
+    import subprocess
+    import sys
+    code = ("import sys, spart_uq.runner.worker_preload; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'tqdm', 'matplotlib', 'seaborn', 'dask', 'distributed', 'jinja2'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"

@@ -11,8 +11,6 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-from tqdm import tqdm
-
 from .dask_pool import dask_pool, require_dask
 from .errors import ExecutionError
 from .pools import LokyPool, SequentialPool, WorkerDied
@@ -150,6 +148,9 @@ def run_chunks(
                 if s == "done":
                     on_chunk(i)
         if missing:
+            # here, not at the top: the worker processes import this module (through the
+            # package) and never show a bar
+            from tqdm import tqdm
             with _open_pool(backend, scheduler, min(workers, len(missing)), out_dir,
                             place) as pool:
                 stats.backend, stats.jobs = pool.name, pool.workers
@@ -185,7 +186,7 @@ class _Recorder:
             self.on_chunk(i)
         if self.rows_per_chunk:
             rate = len(self.done) * self.rows_per_chunk / (time.perf_counter() - self._start)
-            self.bar.set_postfix_str(f"{tqdm.format_sizeof(rate)} runs/s", refresh=False)
+            self.bar.set_postfix_str(f"{self.bar.format_sizeof(rate)} runs/s", refresh=False)
         self.bar.update(1)
 
 
