@@ -187,9 +187,10 @@ def cli():
     when main returns.  What is left is the interpreter's own shutdown, whose
     garbage collections traverse every object the imports made (matplotlib,
     pandas, scipy), several times over: the largest part of the time between the
-    report being written and the program ending (docs/benchmarks.md).  ``gc.freeze`` moves those objects out of the
-    collector's sight; they are freed with the process as before, only not
-    traversed first.  Not in main itself, which tests call in one long process.
+    report being written and the program ending (docs/benchmarks.md).
+    ``gc.freeze`` moves those objects out of the collector's sight; they are
+    freed with the process as before, only not traversed first.  Not in main
+    itself, which tests call in one long process.
     """
     import gc
     code = main()
