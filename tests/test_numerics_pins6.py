@@ -24,21 +24,11 @@ import pytest
 
 from spart_uq import model
 from spart_uq.numerics import coast, mission
-from spart_uq.numerics.rows import Law, Rows, State, drag
+from spart_uq.numerics.rows import Law, State, drag
+
+from test_numerics_pins3 import nominal_rows   # the nominal SPART's rows, as simulate builds them
 
 GOLD = dict(rtol=1e-12, atol=0.0)
-
-
-def nominal_rows(n, **cols):
-    """n rows of the nominal SPART (gravity straight down, I the default a mu M), with
-    ``cols`` replaced, as simulate builds them (mu, gs and V_opt derived)."""
-    P = Rows({k: np.full(n, float(v)) for k, v in model.NOMINAL.items()})
-    P.update({k: np.broadcast_to(np.asarray(v, float), (n,)).copy() for k, v in cols.items()})
-    P["I"] = np.full(n, np.nan)
-    P["mu"] = model.friction_arm(P.mu0, P.D, np.deg2rad(P.beta_deg))
-    P["gs"] = np.full(n, model.G_EARTH)
-    P["V_opt"] = model.v_opt_poncelet(P.F0, P.B)
-    return P
 
 
 # --------------------------------------------------------------------------
