@@ -114,3 +114,9 @@ def parent_task(i: int) -> pd.DataFrame:
     """Chunk i: the pid of the worker that computed it and of that worker's parent."""
     import os
     return pd.DataFrame({"chunk": [i], "pid": [os.getpid()], "parent": [os.getppid()]})
+
+
+def heap_task(i: int) -> pd.DataFrame:
+    """Chunk ``i``: whether its process keeps freed memory (runner.heap) while it computes."""
+    from spart_uq.runner import heap
+    return pd.DataFrame({"kept": [bool(heap._kept and heap._kept[0])], "pid": [os.getpid()]})

@@ -31,6 +31,7 @@ import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
 from .. import forkserver
+from .heap import keep_freed_memory, release_freed_memory
 from .store import chunk_table, encode_chunk, store_chunk
 
 __all__ = ["LokyPool", "SequentialPool", "WorkerDied", "compute_chunk", "end_workers",
@@ -240,6 +241,7 @@ def compute_chunk(task: Callable, i: int) -> tuple[int, bytes]:
     (int, bytes)
         The chunk index and the parquet bytes of its table.
     """
+    keep_freed_memory()
     return i, encode_chunk(chunk_table(task, i), i)
 
 
@@ -290,6 +292,7 @@ def compute_and_store(task: Callable, i: int, out_dir, place=None,
     (:func:`_watch_parent`).  Returns ``(i, None)``.
     """
     _watch_parent(parent)
+    keep_freed_memory()
     store_chunk(out_dir, i, chunk_table(task, i), place)
     return i, None
 
@@ -310,8 +313,11 @@ class SequentialPool:
 
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
         """Yield ``(i, None)`` for each index in order, once the chunk is stored."""
-        for i in indices:
-            yield compute_and_store(task, i, self.store_in, self.place)
+        try:
+            for i in indices:
+                yield compute_and_store(task, i, self.store_in, self.place)
+        finally:   # the analysis after the chunks, in this process, frees its memory
+            release_freed_memory()
 
     def run_isolated(self, task: Callable, i: int) -> None:  # pragma: no cover
         """Not reachable: a sequential run never sees a worker die."""
