@@ -125,3 +125,27 @@ def test_rank_correlations_are_pandas_spearman_with_ties_and_missing_values():
     np.testing.assert_allclose(
         rank_correlations(frame, ["x", "t"], "y").to_numpy(),
         frame[["x", "t"]].corrwith(frame["y"], method="spearman").to_numpy(), rtol=1e-12)
+
+
+def test_rank_correlations_reuse_the_inputs_ranks_only_for_the_same_sample():
+    """The inputs' ranks are kept for the next output of the same sample; another
+    frame, or other inputs, are ranked afresh (pandas' spearman is the check)."""
+    from spart_uq.studies import findings
+    rng = np.random.default_rng(5)
+    n = 3000
+
+    def frame():
+        f = pd.DataFrame({"x": rng.random(n), "z": rng.random(n)})
+        f["y"] = f.x - f.z + rng.normal(0, 0.3, n)
+        f["w"] = f.z ** 3 + rng.normal(0, 0.1, n)
+        return f
+
+    first, second = frame(), frame()
+    calls = [(first, ["x", "z"], "y"), (first, ["x", "z"], "w"), (second, ["x", "z"], "y"),
+             (second, ["z"], "w"), (first, ["x", "z"], "w")]
+    for sample, inputs, output in calls:
+        got = findings.rank_correlations(sample, inputs, output)
+        want = sample[inputs].corrwith(sample[output], method="spearman")
+        np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=1e-12, atol=0)
+        assert list(got.index) == inputs
+    assert findings._ranked[0] is first   # the last call's sample is the one kept

@@ -123,8 +123,26 @@ def rank_correlations(sample, inputs, output):
     inputs = list(inputs)
     if sample[inputs].isna().to_numpy().any():
         return sample[inputs].corrwith(sample[output], method="spearman")
-    ranks = sample.loc[sample[output].notna(), inputs + [output]].rank()
+    kept = sample[output].notna()
+    if kept.all():   # the inputs' ranks over every row, shared by the outputs
+        ranks = _input_ranks(sample, inputs)
+        return ranks.corrwith(sample[output].rank())
+    ranks = sample.loc[kept, inputs + [output]].rank()
     return ranks[inputs].corrwith(ranks[output])
+
+
+_ranked: list = []   # [sample, inputs, their ranks] of the last call of _input_ranks
+
+
+def _input_ranks(sample, inputs):
+    """``sample[inputs].rank()``, kept for the next call on the same sample: a
+    report asks for the rank correlations of its one figure sample (100,000 runs)
+    with each output in turn.  The sample is held with its ranks, so ``is``
+    cannot match another frame that took its place in memory; it is not
+    changed after the analysis made it."""
+    if not (_ranked and _ranked[0] is sample and _ranked[1] == inputs):
+        _ranked[:] = [sample, inputs, sample[inputs].rank()]
+    return _ranked[2]
 
 
 def correlates(sample, inputs, output):
