@@ -41,6 +41,7 @@ CLI_TIMEOUT_S = 600
 QUICK = {
     "test_chunk_table.py": (),
     "test_count_values.py": (),
+    "test_heap.py": ("test_the_workers_keep_the_heap",),
     "test_fork_memory.py": (),
     "test_required_columns.py": (),
     "test_store_pins2.py": (),
