@@ -40,6 +40,7 @@ CLI_TIMEOUT_S = 600
 #: by its entry here.  Chosen from mutmut's per-test timings (docs/testing.md).
 QUICK = {
     "test_chunk_table.py": (),
+    "test_chunk_schema.py": (),
     "test_count_values.py": (),
     "test_heap.py": ("test_the_workers_keep_the_heap",),
     "test_fork_memory.py": (),

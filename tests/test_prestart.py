@@ -303,12 +303,12 @@ def test_the_command_line_knows_which_methods_run_no_chunks(tmp_path):
 
 def test_the_workers_preload_leaves_out_what_only_the_parent_uses():
     # every worker is forked from a server that imports worker_preload first; the
-    # progress bars, the figures and dask are the parent's alone
+    # progress bars, the figures, dask and pandas (the analysis's) are the parent's alone
     import subprocess
     import sys
     code = ("import sys, spart_uq.runner.worker_preload; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'tqdm', 'matplotlib', 'seaborn', 'dask', 'distributed', 'jinja2'}))")
+            "{'tqdm', 'matplotlib', 'seaborn', 'dask', 'distributed', 'jinja2', 'pandas'}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"

@@ -1,11 +1,11 @@
 """The public solver: :func:`simulate` -- inputs checked, broadcast, solved in chunks."""
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from numbers import Real
 
 import numpy as np
-import pandas as pd
 
 from .. import model
 from .mission import OUTPUTS, STATUS, solve, v_opt_numeric
@@ -15,6 +15,14 @@ SPIN_LAWS = ("none", "constant", "routh", "dynamic")
 ENGINES = ("matched", "constant_thrust")
 V_OPT_RULES = ("poncelet", "numeric")
 INPUTS = tuple(model.NOMINAL) + model.OPTIONAL
+
+def is_pandas(value, kind="DataFrame"):
+    """Whether ``value`` is a pandas ``kind`` (DataFrame, Series), without importing
+    pandas: whoever made one imported it.  The workers of a study make none, and
+    are forked without pandas (:mod:`spart_uq.runner.worker_preload`)."""
+    pd = sys.modules.get("pandas")
+    return pd is not None and isinstance(value, getattr(pd, kind))
+
 
 #: Rows solved per internal block: small enough for the work arrays to stay in cache.
 CHUNK = 8192
@@ -67,6 +75,8 @@ def simulate(inputs, *, spin="constant", engine="matched", v_opt="poncelet", gra
         must climb to V_opt (entry below V_opt with propellant).  Every check is
         made before any row is solved.
     """
+    import pandas as pd
+
     values, codes, index = _solve_checked(inputs, spin, engine, v_opt, gravity, chunk_size)
     frame = pd.DataFrame(values.T, columns=list(OUTPUTS), index=index, copy=False)
     frame["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS))
@@ -189,7 +199,7 @@ def _check_options(spin, engine, v_opt, gravity, chunk_size):
 
 
 def _has_I(inputs):
-    return "I" in (inputs.columns if isinstance(inputs, pd.DataFrame) else inputs)
+    return "I" in (inputs.columns if is_pandas(inputs) else inputs)
 
 
 def _broadcast(inputs):
@@ -200,7 +210,7 @@ def _broadcast(inputs):
     values (they must agree: values are paired by position, not aligned).
     """
     index, n_rows = None, ()
-    if isinstance(inputs, pd.DataFrame):
+    if is_pandas(inputs):
         index, n_rows = inputs.index, (len(inputs.index),)   # no columns: nominal rows
         inputs = {c: inputs[c].to_numpy() for c in inputs.columns}
     if not isinstance(inputs, Mapping):
@@ -250,7 +260,7 @@ def _numeric(name, value):
 
 def _series_index(inputs, n):
     """The common index of the pandas Series of length n among ``inputs``' values."""
-    found = [(k, v.index) for k, v in inputs.items() if isinstance(v, pd.Series) and len(v) == n]
+    found = [(k, v.index) for k, v in inputs.items() if is_pandas(v, "Series") and len(v) == n]
     for k, idx in found[1:]:
         if not idx.equals(found[0][1]):
             raise ValueError(f"inputs {found[0][0]!r} and {k!r} are pandas Series with different "

@@ -5,12 +5,12 @@ from collections.abc import Mapping
 from numbers import Real
 
 import numpy as np
-import pandas as pd
 
 from .. import model
 from ..numerics.mission import STATUS
 from ..numerics.rows import NON_FINITE
-from ..numerics.simulate import _broadcast, _numeric, simulate_arrays  # and its input checks
+from ..numerics.simulate import (  # and its input checks
+    _broadcast, _numeric, is_pandas, simulate_arrays)
 
 TWIN_DRAGS = ("poncelet", "same_law")
 GAS_INPUTS = tuple(model.NOMINAL_GAS)  # k_gas, nu, alpha_crit of Eq. (7)
@@ -65,6 +65,8 @@ STATUS_COLUMNS = ("twin_status", "status")
 def as_frame(arrays, index=None):
     """The DataFrame of arrays as :func:`spin_gain_arrays` (or ``simulate_arrays``) gives
     them, name -> (n,) array: the :data:`STATUS_COLUMNS` as categoricals of their codes."""
+    import pandas as pd
+
     categories = list(STATUS)
     return pd.DataFrame({k: (pd.Categorical.from_codes(v, categories=categories)
                              if k in STATUS_COLUMNS else v) for k, v in arrays.items()},
@@ -94,16 +96,16 @@ def spin_gain_arrays(inputs, *, twin_drag="poncelet", thrust_loss=False,
     s = spinup_speed_loss
     if isinstance(s, (bool, np.bool_)) or not isinstance(s, Real) or not 0 <= s < 1:
         raise ValueError(f"option 'spinup_speed_loss' must be a number in [0, 1); got {s!r}")
-    if not isinstance(inputs, (Mapping, pd.DataFrame)):
+    if not (isinstance(inputs, Mapping) or is_pandas(inputs)):
         raise TypeError(f"'inputs' must be a mapping or a pandas.DataFrame; "
                         f"got {type(inputs).__name__}")
     gas_names = [k for k in GAS_INPUTS if k in inputs]
     gas = {k: _numeric(k, inputs[k]) for k in gas_names}
     # simulate's checks and conversions (names, numbers, lengths, index) for the rest
-    rest = (inputs.drop(columns=gas_names) if isinstance(inputs, pd.DataFrame)
+    rest = (inputs.drop(columns=gas_names) if is_pandas(inputs)
             else {k: v for k, v in inputs.items() if k not in GAS_INPUTS})
     cols, n, index = _broadcast(rest)
-    rows = (n,) if isinstance(inputs, pd.DataFrame) or any(cols[k].ndim for k in rest) else ()
+    rows = (n,) if is_pandas(inputs) or any(cols[k].ndim for k in rest) else ()
     try:  # the gas inputs may be the only arrays
         shape = np.broadcast_shapes(rows, *(a.shape for a in gas.values()))
     except ValueError:

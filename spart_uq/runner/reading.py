@@ -6,14 +6,17 @@ import hashlib
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .errors import ExecutionError
 from .store import checksum_path, chunk_path
+
+if TYPE_CHECKING:   # pyarrow's to_pandas imports it; the workers never do (worker_preload.py)
+    import pandas as pd
 
 __all__ = ["chunk_paths", "count_values", "iter_chunks", "read_chunks"]
 

@@ -28,15 +28,19 @@ import json
 import os
 import secrets
 import shutil
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .errors import ExecutionError, StaleRunError
+
+if TYPE_CHECKING:   # only for a task that returns a DataFrame; the workers never import it
+    import pandas as pd
 
 try:  # POSIX only; on other systems runs are not protected against a second writer
     import fcntl
@@ -207,7 +211,8 @@ def chunk_table(task, i: int):
 
 
 def _arrow_table(table, i):
-    if isinstance(table, pd.DataFrame):
+    pd = sys.modules.get("pandas")   # a DataFrame's maker imported it
+    if pd is not None and isinstance(table, pd.DataFrame):
         table = pa.Table.from_pandas(table, preserve_index=False)
     elif not isinstance(table, pa.Table):
         raise TypeError(f"task({i}) returned {type(table).__name__}; expected a "

@@ -1,16 +1,18 @@
 """What every local worker process needs before its first chunk, loaded once.
 
 Imported by the forkserver that :mod:`spart_uq.runner.pools` starts: each loky
-worker is then forked from that server with numpy, pandas, pyarrow, the package
-and the base variant's numba kernels already loaded, instead of importing and
-loading them itself (docs/benchmarks.md).  Importing it anywhere else costs
-the same once and changes nothing.
+worker is then forked from that server with numpy, pyarrow, the package and the
+base variant's numba kernels already loaded, instead of importing and loading
+them itself (docs/benchmarks.md).  Not pandas: a study's chunks go from the
+solver's arrays to Arrow without it (:meth:`~spart_uq.studies.evaluate.Evaluator.table`),
+and its import was about a third of the preload that the first workers wait
+for.  Importing this module anywhere else costs the same once and changes nothing.
 """
 from __future__ import annotations
 
 import contextlib
 
-from . import store  # noqa: F401  (numpy, pandas and pyarrow: what storing a chunk needs)
+from . import store  # noqa: F401  (numpy and pyarrow: what storing a chunk needs)
 
 
 def warm() -> None:
@@ -18,8 +20,8 @@ def warm() -> None:
     cache (or compiles them), and numba's own start-up with them."""
     import numpy as np
 
-    from ..probability.gain import spin_gain
-    spin_gain({"V_ent": np.array([300.0, 450.0])})
+    from ..probability.gain import spin_gain_arrays
+    spin_gain_arrays({"V_ent": np.array([300.0, 450.0])})
 
 
 # A failure here must not stop the server: each chunk meets it again, with its traceback.

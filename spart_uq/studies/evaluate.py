@@ -2,16 +2,16 @@
 from __future__ import annotations
 
 import functools
+import json
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pandas as pd
 
 from .. import model
 from ..numerics import simulate
 from ..numerics.mission import STATUS
 from ..numerics.simulate import simulate_arrays
-from ..probability.gain import GAS_INPUTS, as_frame, spin_gain, spin_gain_arrays
+from ..probability.gain import GAS_INPUTS, STATUS_COLUMNS, as_frame, spin_gain, spin_gain_arrays
 from ..probability.sampling import random_rows
 
 
@@ -53,6 +53,9 @@ class Evaluator:
     source: object = None
     #: index of ``design``'s first row in the whole design (a chunk's slice, :meth:`for_chunk`)
     design_start: int = 0
+    #: the chunks' Arrow types and pandas metadata by column kind (:func:`arrow_template`),
+    #: so that a worker describes its chunk without pandas; None: it imports pandas for it
+    arrow: tuple | None = None
 
     @property
     def n_runs(self):
@@ -92,6 +95,7 @@ class Evaluator:
     def __call__(self, i):
         """Chunk i: a DataFrame with run, scenario, u_<input> (designs), <input>, outputs."""
         if self._by_frame:
+            import pandas as pd
             return pd.concat([self._evaluate(s_idx, sel, u) for s_idx, sel, u in self._parts(i)],
                              ignore_index=True)
         return as_frame(self._arrays(i))
@@ -108,7 +112,7 @@ class Evaluator:
         if self._by_frame:
             return pa.Table.from_pandas(self(i), preserve_index=False)
         arrays = self._arrays(i)
-        schema = _chunk_schema(tuple((k, v.dtype) for k, v in arrays.items()))
+        schema = _chunk_schema(tuple((k, v.dtype) for k, v in arrays.items()), self.arrow)
         return pa.Table.from_arrays([_arrow(schema.field(k).type, v) for k, v in arrays.items()],
                                     schema=schema)
 
@@ -188,6 +192,8 @@ class Evaluator:
 
     def _evaluate(self, s_idx, runs, u):
         """Chunk rows as a DataFrame, for the test model and the ``columns`` chunks."""
+        import pandas as pd
+
         values = self._values(runs, u)
         res = self.outputs_at(s_idx, values)
         if self.columns:   # skips the inputs' columns and the concatenation
@@ -198,32 +204,113 @@ class Evaluator:
 
 
 @functools.lru_cache(maxsize=32)
-def _chunk_schema(columns):
+def _chunk_schema(columns, template=None):
     """The Arrow schema, pandas metadata included, of a chunk whose columns are
-    ``columns`` ((name, numpy dtype) pairs): what ``from_pandas`` gives its DataFrame.
+    ``columns`` ((name, numpy dtype) pairs): what ``pa.Schema.from_pandas`` gives
+    its DataFrame (``as_frame`` of the arrays), to the byte.
 
     It depends on the names and dtypes alone, which every chunk of a study shares,
-    so a worker derives it once, not from an empty DataFrame per chunk."""
+    so a worker derives it once.  With the ``template`` of :func:`arrow_template`
+    (made where the task was, in the command's process) it is put together from
+    each column kind's type and metadata, without pandas: the workers are forked
+    without it, and importing it was about a third of the preload they wait for
+    (:mod:`spart_uq.runner.worker_preload`).  Without one, or for a dtype it does
+    not hold, it is taken from an empty DataFrame.
+    """
     import pyarrow as pa
 
+    kinds = {k: (t, e) for k, t, e in template[1]} if template is not None else {}
+    if any(_kind(name, dtype) not in kinds for name, dtype in columns):
+        empty = {k: np.empty(0, dtype) for k, dtype in columns}
+        return pa.Schema.from_pandas(as_frame(empty), preserve_index=False)
+    fields, described = [], []
+    for name, dtype in columns:
+        kind, entry = kinds[_kind(name, dtype)]
+        fields.append(pa.field(name, kind))
+        entry = json.loads(entry)
+        entry["name"] = entry["field_name"] = name   # their places in the entry kept
+        described.append(entry)
+    pandas = json.loads(template[0])
+    pandas["columns"] = described
+    return pa.schema(fields, metadata={b"pandas": json.dumps(pandas).encode("utf8")})
+
+
+def _kind(name, dtype):
+    """A column's kind in :func:`arrow_template`: 'status' (codes of a status), or its dtype."""
+    return "status" if name in STATUS_COLUMNS else str(np.dtype(dtype))
+
+
+#: the dtypes of a chunk's columns that :func:`arrow_template` describes
+TEMPLATE_DTYPES = ("float64", "int64", "int32", "int8", "bool")
+
+
+@functools.lru_cache(maxsize=1)
+def arrow_template():
+    """What :func:`_chunk_schema` needs to describe a chunk without pandas, from
+    ``from_pandas`` of one empty column of each kind (each of :data:`TEMPLATE_DTYPES`,
+    and a status): (the pandas metadata's JSON without its columns, ((kind, Arrow
+    type, the column's metadata JSON), ...)).  Hashable and picklable: a field of
+    :class:`Evaluator`, which the workers receive.  Imports pandas.
+    """
+    import pyarrow as pa
+
+    columns = tuple((f"c{j}", np.dtype(d)) for j, d in enumerate(TEMPLATE_DTYPES))
+    columns += (("status", np.dtype("int8")),)
     empty = {k: np.empty(0, dtype) for k, dtype in columns}
-    return pa.Schema.from_pandas(as_frame(empty), preserve_index=False)
+    schema = pa.Schema.from_pandas(as_frame(empty), preserve_index=False)
+    pandas = json.loads(schema.metadata[b"pandas"])
+    kinds = tuple((_kind(name, dtype), schema.field(name).type, json.dumps(entry))
+                  for (name, dtype), entry in zip(columns, pandas["columns"]))
+    pandas["columns"] = None
+    return json.dumps(pandas), kinds
 
 
 def _arrow(kind, values):
-    """One column as Arrow of type ``kind``; a status's codes as its dictionary."""
+    """One column as Arrow of type ``kind`` (``values``' dtype); a status's codes as
+    its dictionary.
+
+    The array's own memory is handed to Arrow (``from_buffers``), not passed to
+    ``pa.array``, which imports pandas to ask whether the array is one of
+    pandas' own: the workers never load pandas (:func:`_chunk_schema`).
+    """
     import pyarrow as pa
 
     if pa.types.is_dictionary(kind):
-        return pa.DictionaryArray.from_arrays(pa.array(values, kind.index_type),
-                                              pa.array(STATUS, kind.value_type))
-    return pa.array(values, kind)
+        return pa.DictionaryArray.from_arrays(_plain(kind.index_type, values),
+                                              _status_dictionary(kind.value_type))
+    return _plain(kind, values)
+
+
+def _plain(kind, values):
+    """A numpy array of a fixed-width type (or bool) as the Arrow array of ``kind``, no nulls."""
+    import pyarrow as pa
+
+    values = np.ascontiguousarray(values)
+    if values.dtype.kind == "b":   # Arrow packs booleans into bits
+        data = np.packbits(values, bitorder="little")
+    else:
+        data = values
+    return pa.Array.from_buffers(kind, len(values), [None, pa.py_buffer(data)])
+
+
+@functools.lru_cache(maxsize=2)
+def _status_dictionary(kind):
+    """:data:`STATUS` as an Arrow array of ``kind``, string or large_string
+    (pandas 2's categories give the one, pandas 3's the other): offsets and bytes."""
+    import pyarrow as pa
+
+    data = [s.encode("utf8") for s in STATUS]
+    width = np.int64 if pa.types.is_large_string(kind) else np.int32
+    offsets = np.cumsum([0] + [len(d) for d in data], dtype=width)
+    return pa.Array.from_buffers(kind, len(data),
+                                 [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
 
 
 def ishigami(values, a=7.0, b=0.1):
     """Ishigami's function Y = sin x1 + a sin^2 x2 + b x3^4 sin x1, as a model table."""
     x1, x2, x3 = values["x1"], values["x2"], values["x3"]
     y = np.sin(x1) + a * np.sin(x2) ** 2 + b * x3 ** 4 * np.sin(x1)
+    import pandas as pd
     return pd.DataFrame({"Y": y, "status": "ok"})
 
 

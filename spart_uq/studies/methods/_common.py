@@ -13,7 +13,7 @@ from ...probability import analysis
 from ...runner import ExecutionError, count_values, iter_chunks, read_chunks, run_chunks
 from ...runner.assemble import SamplesAssembler
 from ...runner.pools import end_workers
-from ..evaluate import Evaluator
+from ..evaluate import Evaluator, arrow_template
 
 FIGURE_ROWS = 100_000  # runs read back for scatter plots and histograms
 
@@ -26,7 +26,8 @@ def evaluator(study, mdl, gain, scenarios, design, n_design, chunk_rows, source=
                      gain, study.needs_gain, study.seed, design, n_design, chunk_rows,
                      study.test_model, tuple(study.events.values()),
                      posterior=posterior_draws(study), columns=tuple(columns),
-                     copula=getattr(study, "dependence", None), source=source)
+                     copula=getattr(study, "dependence", None), source=source,
+                     arrow=arrow_template())
 
 
 def posterior_draws(study):
