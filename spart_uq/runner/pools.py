@@ -45,7 +45,7 @@ def _fork_from_server() -> None:
     """Have loky start its workers from the forkserver of :mod:`spart_uq.forkserver`.
 
     loky's default start method runs a fresh interpreter per worker, which then
-    imports numpy, pandas, pyarrow and numba and loads the kernels, each worker
+    imports numpy, pyarrow and numba and loads the kernels, each worker
     on its own, and on two cores that competes with the command's own work.  The
     forkserver does that once and forks each worker from itself (loky still
     watches the workers, so a dead one is detected as before).  The server is
@@ -139,7 +139,7 @@ def _quiet_manager_thread() -> Iterator[None]:
 def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     """Start ``workers`` loky worker processes now, without waiting for them.
 
-    A worker needs numpy, pandas, numba and the kernels before its first
+    A worker needs numpy, pyarrow, numba and the kernels before its first
     chunk; started here, that overlaps whatever the caller does next (the
     trial run, the design) instead of delaying the first chunk.  The pool of
     :class:`LokyPool` is loky's reusable executor, so the chunks then run on
