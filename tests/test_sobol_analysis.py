@@ -328,3 +328,25 @@ def test_bad_seed_replicates_and_design_length_are_named():
     with pytest.raises(ValueError, match="one value per row of the design"):
         analysis.morris_indices(names, np.zeros((12, 2)), np.zeros(10), output="G", levels=4,
                                 num_resamples=10, conf_level=0.95, seed=1)
+
+
+
+def test_the_summary_and_the_indices_need_no_scipy_stats():
+    """Their normal and t quantiles come from scipy.special (scipy.stats' own
+    functions for them, to the bit): scipy.stats takes about six times as long
+    to import, a second of a library user's first call."""
+    import subprocess
+    import sys
+    code = """
+import sys
+import numpy as np
+from spart_uq.probability import analysis
+rng = np.random.default_rng(1)
+analysis.summarize(rng.random(500), output="y", seed=1)
+analysis.sobol_indices(["a", "b", "c"], rng.random(64 * 8), output="y", second_order=True,
+                       seed=1, conf_method="asymptotic", num_resamples=10, conf_level=0.95)
+print("scipy.stats" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False"]

@@ -107,8 +107,8 @@ def _over_replicates(tables, conf_level):
     R = values.shape[0]
     out = tables[0].copy()
     out["value"] = values.mean(axis=0)
-    from scipy import stats
-    half = stats.t.ppf(0.5 + conf_level / 2, R - 1) / np.sqrt(R)
+    from scipy.special import stdtrit   # scipy.stats.t.ppf's own function, see summarize
+    half = stdtrit(R - 1, 0.5 + conf_level / 2) / np.sqrt(R)
     out["conf"] = half * values.std(axis=0, ddof=1)
     return out
 
@@ -197,8 +197,10 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
-    from scipy import stats
-    z = stats.norm.ppf(0.5 + conf_level / 2)
+    # scipy.stats.norm.ppf is ndtri, to the bit; scipy.special imports in a sixth of
+    # the time of scipy.stats, which the report's thread may be importing meanwhile
+    from scipy.special import ndtri
+    z = ndtri(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
     # mean and sd first: std's temporary (a copy of the values) is freed before the
     # selection's copy is made, not held beside it

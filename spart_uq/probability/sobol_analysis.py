@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.stats import norm
+from scipy.special import ndtri   # scipy.stats.norm.ppf, to the bit, without scipy.stats
 
 from . import sobol_asymptotic
 
@@ -202,7 +202,7 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
     A, B, AB, BA = _separate_output_values(_normalise(Y), D, calc_second_order)
     N = A.size
     S1, ST, S2 = _point_estimates(A, B, AB, BA)
-    z = norm.ppf(0.5 + conf_level / 2)
+    z = ndtri(0.5 + conf_level / 2)
     if conf_method == "asymptotic":
         return _asymptotic_result(A, B, AB, BA, (S1, ST, S2), z, names=names,
                                   conf_level=conf_level, seed=root_seed)
