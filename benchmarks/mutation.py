@@ -94,6 +94,12 @@ TARGETS = {
                   "tests/test_gauss_tables.py", "tests/test_numerics_pins6.py", "tests/test_cubic_polish.py",
                   "tests/test_reference_pins.py",
                   "-k", "not numba_kernel"]),
+    # the chunk processes' malloc settings, and a chunk's Arrow schema and columns
+    "heap": (["spart_uq/runner/heap.py"], ["tests/test_heap.py"]),
+    "evaluate": (["spart_uq/studies/evaluate.py"],
+                 ["tests/test_chunk_schema.py", "tests/test_chunk_table.py",
+                  "tests/test_chunk_task.py", "tests/test_gain_pins2.py",
+                  "tests/test_required_columns.py", "tests/test_store_pins2.py"]),
 }
 #: target -> environment variables set for its mutmut run
 ENV = {"numerics": {"SPART_UQ_NO_NUMBA": "1"}}

@@ -22,6 +22,13 @@ from spart_uq.studies.methods import sobol
 from spart_uq.studies.methods._common import evaluator
 
 
+@pytest.fixture(autouse=True)
+def _computed_afresh():
+    """Each test makes the schemas, template and dictionaries itself, not a cache."""
+    for cached in (evaluate._chunk_schema, evaluate.arrow_template, evaluate._status_dictionary):
+        cached.cache_clear()
+
+
 def from_pandas(columns):
     empty = {k: np.empty(0, dtype) for k, dtype in columns}
     return pa.Schema.from_pandas(as_frame(empty), preserve_index=False)
@@ -111,9 +118,10 @@ print("pandas" in sys.modules, "scipy.stats" in sys.modules)
 
 def test_a_worker_computes_and_encodes_a_chunk_without_importing_pandas(tmp_path):
     ev = _sobol_evaluator()
+    here = bytes(encode_chunk(chunk_table(ev, 1), 1))   # this process has pandas
     (tmp_path / "task.pkl").write_bytes(pickle.dumps(ev))
     out = subprocess.run([sys.executable, "-c", WORKER, str(tmp_path / "task.pkl"),
                           str(tmp_path / "chunk.parquet")], capture_output=True, text=True,
                          check=True, cwd=tmp_path)
     assert out.stdout.split() == ["False", "False"]
-    assert (tmp_path / "chunk.parquet").read_bytes() == bytes(encode_chunk(_old_table(ev, 1), 1))
+    assert (tmp_path / "chunk.parquet").read_bytes() == here == bytes(encode_chunk(_old_table(ev, 1), 1))

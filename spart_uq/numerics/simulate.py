@@ -16,6 +16,7 @@ ENGINES = ("matched", "constant_thrust")
 V_OPT_RULES = ("poncelet", "numeric")
 INPUTS = tuple(model.NOMINAL) + model.OPTIONAL
 
+
 def is_pandas(value, kind="DataFrame"):
     """Whether ``value`` is a pandas ``kind`` (DataFrame, Series), without importing
     pandas: whoever made one imported it.  The workers of a study make none, and

@@ -24,8 +24,8 @@ _M_MMAP_THRESHOLD = -3
 MMAP_THRESHOLD = 32 * 2**20
 #: free memory at the top of the heap kept rather than returned to the kernel
 TRIM_THRESHOLD = 128 * 2**20
-#: glibc's defaults, set back by :func:`release_freed_memory`
-_DEFAULTS = 128 * 2**10, 128 * 2**10
+#: glibc's default trim threshold, set back by :func:`release_freed_memory`
+DEFAULT_TRIM_THRESHOLD = 128 * 2**10
 
 _kept: list = []   # [True] while this process keeps freed memory
 
@@ -36,9 +36,12 @@ def _libc():
         return None
     try:
         libc = ctypes.CDLL(None)
-        libc.mallopt, libc.malloc_trim   # noqa: B018  (glibc: both; musl: neither)
+        mallopt, trim = libc.mallopt, libc.malloc_trim   # glibc: both; musl: neither
     except (OSError, AttributeError):
         return None
+    # declared, so that a wrong call is a TypeError here, not a garbage argument in C
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    trim.argtypes, trim.restype = (ctypes.c_size_t,), ctypes.c_int
     return libc
 
 
@@ -57,11 +60,16 @@ def keep_freed_memory() -> bool:
 
 
 def release_freed_memory() -> None:
-    """Undo :func:`keep_freed_memory` in this process and return its free heap to
-    the kernel: for the command's own process after it computed the chunks
-    (``--jobs 1``), whose analysis comes next."""
-    if _kept.pop() if _kept else False:
+    """Return this process's free heap to the kernel, now and as it is freed from
+    then on (glibc's default trim threshold): for the command's own process after
+    it computed the chunks (``--jobs 1``), whose analysis comes next.
+
+    The mmap threshold stays where :func:`keep_freed_memory` put it, where glibc's
+    own adjustment takes it after a large block is freed (up to the same limit);
+    freed blocks below it are given back with the heap's top.  Does nothing
+    unless :func:`keep_freed_memory` took effect.
+    """
+    if _kept and _kept.pop():
         libc = _libc()
-        libc.mallopt(_M_MMAP_THRESHOLD, _DEFAULTS[0])
-        libc.mallopt(_M_TRIM_THRESHOLD, _DEFAULTS[1])
+        libc.mallopt(_M_TRIM_THRESHOLD, DEFAULT_TRIM_THRESHOLD)
         libc.malloc_trim(0)

@@ -203,8 +203,7 @@ class Evaluator:
         return pd.concat([head, res.reset_index(drop=True)], axis=1)
 
 
-@functools.lru_cache(maxsize=32)
-def _chunk_schema(columns, template=None):
+def _build_chunk_schema(columns, template=None):
     """The Arrow schema, pandas metadata included, of a chunk whose columns are
     ``columns`` ((name, numpy dtype) pairs): what ``pa.Schema.from_pandas`` gives
     its DataFrame (``as_frame`` of the arrays), to the byte.
@@ -235,6 +234,10 @@ def _chunk_schema(columns, template=None):
     return pa.schema(fields, metadata={b"pandas": json.dumps(pandas).encode("utf8")})
 
 
+#: :func:`_build_chunk_schema`, once per (columns, template) in a process
+_chunk_schema = functools.lru_cache(maxsize=32)(_build_chunk_schema)
+
+
 def _kind(name, dtype):
     """A column's kind in :func:`arrow_template`: 'status' (codes of a status), or its dtype."""
     return "status" if name in STATUS_COLUMNS else str(np.dtype(dtype))
@@ -244,8 +247,7 @@ def _kind(name, dtype):
 TEMPLATE_DTYPES = ("float64", "int64", "int32", "int8", "bool")
 
 
-@functools.lru_cache(maxsize=1)
-def arrow_template():
+def _build_arrow_template():
     """What :func:`_chunk_schema` needs to describe a chunk without pandas, from
     ``from_pandas`` of one empty column of each kind (each of :data:`TEMPLATE_DTYPES`,
     and a status): (the pandas metadata's JSON without its columns, ((kind, Arrow
@@ -263,6 +265,10 @@ def arrow_template():
                   for (name, dtype), entry in zip(columns, pandas["columns"]))
     pandas["columns"] = None
     return json.dumps(pandas), kinds
+
+
+#: :func:`_build_arrow_template`, made once in a process
+arrow_template = functools.lru_cache(maxsize=1)(_build_arrow_template)
 
 
 def _arrow(kind, values):
@@ -293,8 +299,7 @@ def _plain(kind, values):
     return pa.Array.from_buffers(kind, len(values), [None, pa.py_buffer(data)])
 
 
-@functools.lru_cache(maxsize=2)
-def _status_dictionary(kind):
+def _build_status_dictionary(kind):
     """:data:`STATUS` as an Arrow array of ``kind``, string or large_string
     (pandas 2's categories give the one, pandas 3's the other): offsets and bytes."""
     import pyarrow as pa
@@ -304,6 +309,10 @@ def _status_dictionary(kind):
     offsets = np.cumsum([0] + [len(d) for d in data], dtype=width)
     return pa.Array.from_buffers(kind, len(data),
                                  [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+
+
+#: :func:`_build_status_dictionary`, once per kind in a process
+_status_dictionary = functools.lru_cache(maxsize=2)(_build_status_dictionary)
 
 
 def ishigami(values, a=7.0, b=0.1):
