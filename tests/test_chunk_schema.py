@@ -6,14 +6,17 @@ included) and its Arrow arrays must still be those that ``from_pandas`` and
 """
 from __future__ import annotations
 
+import os
 import pickle
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
 
+import spart_uq
 from spart_uq.probability.gain import as_frame
 from spart_uq.runner.store import chunk_table, encode_chunk
 from spart_uq.studies import evaluate
@@ -120,8 +123,10 @@ def test_a_worker_computes_and_encodes_a_chunk_without_importing_pandas(tmp_path
     ev = _sobol_evaluator()
     here = bytes(encode_chunk(chunk_table(ev, 1), 1))   # this process has pandas
     (tmp_path / "task.pkl").write_bytes(pickle.dumps(ev))
+    # the spart_uq under test, wherever this process found it (cwd is not on its path)
+    env = {**os.environ, "PYTHONPATH": str(Path(spart_uq.__file__).resolve().parents[1])}
     out = subprocess.run([sys.executable, "-c", WORKER, str(tmp_path / "task.pkl"),
                           str(tmp_path / "chunk.parquet")], capture_output=True, text=True,
-                         check=True, cwd=tmp_path)
+                         check=True, cwd=tmp_path, env=env)
     assert out.stdout.split() == ["False", "False"]
     assert (tmp_path / "chunk.parquet").read_bytes() == here == bytes(encode_chunk(_old_table(ev, 1), 1))
