@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import signal
 import sys
 import threading
 import time
+
+from .cores import affinity_cores
 
 #: When the command started (before its heavy imports), for the report's start-up time.
 _STARTED = time.perf_counter()
@@ -32,7 +33,7 @@ def _parser():
     r = sub.add_parser("run", help="run a study file")
     r.add_argument("study", help="TOML study file (see studies/)")
     r.add_argument("--out", help="output folder (default outputs/<study name>)")
-    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores this process may use)")
     r.add_argument("--backend", choices=BACKENDS, default="loky",
                    help="loky: processes on this machine; dask: a dask.distributed cluster")
     r.add_argument("--scheduler", help="address of a running dask scheduler, e.g. "
@@ -88,7 +89,7 @@ def _start_forkserver(args):
     it again (:func:`spart_uq.studies.run.run_study`)."""
     if args.command != "run" or args.backend != "loky" or args.scheduler is not None:
         return
-    if (args.jobs is not None and args.jobs < 2) or (os.cpu_count() or 1) < 2:
+    if (args.jobs is not None and args.jobs < 2) or affinity_cores() < 2:
         return
     if _study_method(args.study) in UNCHUNKED:
         return

@@ -82,9 +82,8 @@ def test_an_error_in_a_forked_figure_reaches_the_caller(tmp_path):
     assert (tmp_path / "ok.png").exists() and not (tmp_path / "bad.png").exists()
 
 
-def test_no_process_count_means_every_core(tmp_path, monkeypatch):
+def test_no_process_count_means_every_usable_core(tmp_path, monkeypatch):
     import multiprocessing
-    import os
 
     from spart_uq.studies import sections
     asked = []
@@ -99,11 +98,16 @@ def test_no_process_count_means_every_core(tmp_path, monkeypatch):
             return fork.Value(*args)
     monkeypatch.setattr(sections.mp, "get_context", lambda method: Context())
     monkeypatch.setattr(sections, "_draw", lambda job: None)
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(sections, "usable_cores", lambda: 2)
     with sections.drawn_together(None):
         for name in ("a.png", "b.png", "c.png"):
             sections.figure(tmp_path, name, "", spread.plot_gain_ecdf, None)
     assert asked == [1]   # this process and one child: the two cores
+    monkeypatch.setattr(sections, "usable_cores", lambda: 1)   # e.g. under taskset -c 0
+    with sections.drawn_together(None):
+        for name in ("a.png", "b.png", "c.png"):
+            sections.figure(tmp_path, name, "", spread.plot_gain_ecdf, None)
+    assert asked == [1]   # drawn here, no child
 
 
 def test_rank_correlations_are_pandas_spearman_with_ties_and_missing_values():

@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
+from ..cores import usable_cores
 from .dask_pool import dask_pool, require_dask
 from .errors import ExecutionError
 from .pools import LokyPool, SequentialPool, WorkerDied
@@ -95,7 +96,7 @@ def run_chunks(
         JSON-serialisable identity of the run (study hash, seed, n_chunks,
         rows_per_chunk, ...), kept in ``chunks/manifest.json``.
     jobs : int, optional
-        Workers, >= 1. None: ``os.cpu_count()``. 1 with ``backend="loky"``: run in
+        Workers, >= 1. None: the CPUs this process may use (:func:`spart_uq.cores.usable_cores`). 1 with ``backend="loky"``: run in
         this process, without a pool.
     backend : {"loky", "dask"}
         joblib's loky process pool, or a dask.distributed cluster.
@@ -131,7 +132,7 @@ def run_chunks(
     """
     _check_options(task, n_chunks, fingerprint, jobs, backend, scheduler, rows_per_chunk)
     start = time.perf_counter()
-    workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    workers = jobs if jobs is not None else usable_cores()
     place = ChunkPlace.of(fingerprint, rows_per_chunk)
     with folder_lock(out_dir):
         prepare_folder(out_dir, fingerprint, fresh=fresh)

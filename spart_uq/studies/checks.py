@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cores import usable_cores
 from .config import StudyError
 
 #: bytes a model run costs while its chunk is computed (the solver's ~60 float64
@@ -89,7 +90,7 @@ def needs(study, bytes_per_run, jobs=None):
     if "num_resamples" in s:
         units = s["N"] * s.get("replicates", 1) if study.method == "sobol" else runs
         memory.append((units * s["num_resamples"] * 8, f"{study.method}.num_resamples"))
-    workers = jobs or os.cpu_count() or 1
+    workers = jobs or usable_cores()
     memory.append((min(study.chunk_rows, runs) * CHUNK_BYTES_PER_RUN * workers,
                    "run.chunk_rows"))
     return memory, (disk, size_key)
@@ -177,7 +178,7 @@ def estimate(study, jobs=None):
     per_run = (time.perf_counter() - t) / rows
     row_bytes = frame.memory_usage(index=False).sum() / max(len(frame), 1)
     memory, (disk, _) = needs(study, row_bytes, jobs)
-    workers = jobs or os.cpu_count() or 1
+    workers = jobs or usable_cores()
     total = runs * len(study.variants)
     seconds = total * per_run / min(workers, max(1, -(-runs // study.chunk_rows)))
     return (f"estimate: {total:,} model runs ({len(study.variants)} variant(s)), "

@@ -1,13 +1,13 @@
 """run_study: a study file in, a folder of tables, figures and a report out."""
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pandas as pd
 
+from ..cores import usable_cores
 from ..numerics.kernels import numpy_only
 from ..runner import ExecutionError, check_pool_options
 from ..runner.assemble import SamplesAssembler  # noqa: F401  (its old home)
@@ -33,7 +33,7 @@ class StudyResult:
     variants: list = field(default_factory=list)   # (name, model, gain, summary table)
     sample: pd.DataFrame | None = None             # up to FIGURE_ROWS runs, for figures
     warnings: list = field(default_factory=list)   # lines the command line prints (exit 0)
-    jobs: int | None = None                        # processes it may use (None: all cores)
+    jobs: int | None = None                        # processes it may use (None: the usable cores)
 
 
 def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fresh=False,
@@ -48,7 +48,7 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     out : str or os.PathLike, optional, keyword-only
         Output folder; default ``outputs/<study name>``.
     jobs : int, optional, keyword-only
-        Worker processes (default: all cores).
+        Worker processes (default: the cores this process may use, :func:`~spart_uq.cores.usable_cores`).
     backend : {'loky', 'dask'}, keyword-only
         joblib's process pool or a dask.distributed cluster.
     scheduler : str, optional, keyword-only
@@ -145,7 +145,7 @@ def _prestart(study, out, jobs, backend, scheduler, fresh):
     from ..runner.pools import prestart_workers
     from .evaluate import warm_up
     variants = [(mdl, gain) for _, mdl, gain in study.variants]
-    prestart_workers(jobs if jobs is not None else (os.cpu_count() or 1),
+    prestart_workers(jobs if jobs is not None else usable_cores(),
                      partial(warm_up, variants, study.needs_gain))
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
-import os
 import signal
 import warnings
 
@@ -21,6 +20,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pyarrow as pa  # noqa: E402
 
+from ..cores import usable_cores  # noqa: E402
 from . import figures as fg  # noqa: E402
 from . import findings as fd  # noqa: E402
 from . import notes  # noqa: E402
@@ -61,7 +61,7 @@ def _draw(job):
 def drawn_together(processes):
     """The figures that :func:`figure` is asked for in this block are drawn on
     leaving it, by this process and up to ``processes - 1`` forked copies of it
-    (None: as many as there are cores, as ``--jobs``).
+    (None: as many as this process may use, as ``--jobs``).
 
     A report's figures are independent, and drawing and compressing them is
     a large share of a small study's wall time.  Forked children start at
@@ -78,7 +78,7 @@ def drawn_together(processes):
         jobs = _deferred[-1]
     finally:
         _deferred.pop()
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     processes = min(cores if processes is None else int(processes), len(jobs), cores)
     if processes < 2 or "fork" not in mp.get_all_start_methods():
         for job in jobs:

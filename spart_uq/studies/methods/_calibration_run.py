@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ...cores import usable_cores
 from ...probability import calibration as cal
 from ...probability import importance, mcmc
 from ...runner import ExecutionError, StaleRunError
@@ -179,11 +180,9 @@ def is_check(problem, summary, seed, opts):
 
 
 def _mapper(jobs):
-    """map over a loky pool of ``jobs`` processes (default: all cores), in order."""
-    import os
-
+    """map over a loky pool of ``jobs`` processes (default: the usable cores), in order."""
     from joblib import Parallel, delayed
-    n = jobs or os.cpu_count() or 1
+    n = jobs or usable_cores()
     if n == 1:
         return map
     # max_nbytes=None: nothing large is sent, and joblib's memory-mapped arrays would

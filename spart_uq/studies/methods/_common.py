@@ -2,13 +2,13 @@
 reading the runs back, and the summary, status and band tables."""
 from __future__ import annotations
 
-import os
 import threading
 import time
 
 import numpy as np
 import pandas as pd
 
+from ...cores import usable_cores
 from ...probability import analysis
 from ...runner import ExecutionError, count_values, iter_chunks, read_chunks, run_chunks
 from ...runner.assemble import SamplesAssembler
@@ -211,7 +211,7 @@ def _map_outputs(fn, outputs, n_rows, threads_from=1_000_000):
     then, so the outputs share the cores.  Each
     summary depends on its output alone, so the tables are the same either way.
     """
-    workers = min(len(outputs), os.cpu_count() or 1)
+    workers = min(len(outputs), usable_cores())
     if n_rows < threads_from or workers < 2:
         return [fn(o) for o in outputs]
     from concurrent.futures import ThreadPoolExecutor

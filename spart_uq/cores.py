@@ -1,0 +1,29 @@
+"""How many CPUs a command may use: the default of ``--jobs`` and of every pool.
+
+``os.cpu_count()`` counts the machine's CPUs, not those this process may run on:
+under ``taskset``, in a batch job bound to some cores (SLURM's cpusets) or in a
+container with a cpuset or a CPU quota, a default of ``os.cpu_count()`` workers
+would start more processes than there are cores for them, each with its memory.
+"""
+from __future__ import annotations
+
+import os
+
+__all__ = ["affinity_cores", "usable_cores"]
+
+
+def usable_cores() -> int:
+    """The CPUs this process may use, >= 1: ``joblib.cpu_count()`` (the CPUs of its
+    affinity mask, within a container's CPU quota; ``LOKY_MAX_CPU_COUNT`` lowers it)."""
+    from joblib import cpu_count
+    return max(1, int(cpu_count()))
+
+
+def affinity_cores() -> int:
+    """The CPUs of this process's affinity mask (``os.cpu_count()`` where the platform
+    has none), >= 1, without importing joblib: for the command line's first decision,
+    before its imports (:func:`spart_uq.terminal.main`)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):   # macOS, Windows
+        return max(1, os.cpu_count() or 1)
