@@ -130,3 +130,20 @@ def test_a_worker_computes_and_encodes_a_chunk_without_importing_pandas(tmp_path
                          check=True, cwd=tmp_path, env=env)
     assert out.stdout.split() == ["False", "False"]
     assert (tmp_path / "chunk.parquet").read_bytes() == here == bytes(encode_chunk(_old_table(ev, 1), 1))
+
+
+def test_the_workers_warm_up_needs_no_pandas_either():
+    """What a prestarted worker runs first (loky's own start method) and what the
+    forkserver preloads: the arrays' functions, as a chunk calls them."""
+    code = """
+import sys
+from spart_uq.studies.evaluate import warm_up
+warm_up([({}, {}), ({"spin": "none"}, {"twin_drag": "same_law"})], needs_gain=True)
+warm_up([({"engine": "matched"}, {})], needs_gain=False)
+import spart_uq.runner.worker_preload
+print("pandas" in sys.modules)
+"""
+    env = {**os.environ, "PYTHONPATH": str(Path(spart_uq.__file__).resolve().parents[1])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False"]

@@ -16,12 +16,12 @@ from . import store  # noqa: F401  (numpy and pyarrow: what storing a chunk need
 
 
 def warm() -> None:
-    """Run the default spin-gain model on two rows: loads numba's kernels from its
-    cache (or compiles them), and numba's own start-up with them."""
-    import numpy as np
-
-    from ..probability.gain import spin_gain_arrays
-    spin_gain_arrays({"V_ent": np.array([300.0, 450.0])})
+    """Run the default spin-gain model on two rows (:func:`~spart_uq.studies.evaluate.warm_up`):
+    loads numba's kernels from its cache (or compiles them), and numba's own
+    start-up with them.  Importing the module of a study's chunk task here saves
+    each worker importing it for its first chunk."""
+    from ..studies.evaluate import warm_up
+    warm_up([({}, {})], needs_gain=True)
 
 
 # A failure here must not stop the server: each chunk meets it again, with its traceback.

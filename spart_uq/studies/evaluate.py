@@ -8,10 +8,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import model
-from ..numerics import simulate
 from ..numerics.mission import STATUS
 from ..numerics.simulate import simulate_arrays
-from ..probability.gain import GAS_INPUTS, STATUS_COLUMNS, as_frame, spin_gain, spin_gain_arrays
+from ..probability.gain import GAS_INPUTS, STATUS_COLUMNS, as_frame, spin_gain_arrays
 from ..probability.sampling import random_rows
 
 
@@ -326,10 +325,11 @@ def ishigami(values, a=7.0, b=0.1):
 def warm_up(variants, needs_gain):
     """Run each variant's model on two nominal rows: in a fresh worker this loads
     the numba kernels (from numba's cache) that its first chunk would otherwise
-    wait for.  ``variants``: (model options, gain options) pairs."""
+    wait for.  ``variants``: (model options, gain options) pairs.  The arrays'
+    functions, as a chunk calls them: no DataFrame, so no pandas."""
     rows = {"V_ent": np.array([300.0, 450.0])}
     for mdl, gain in variants:
         if needs_gain:
-            spin_gain(rows, **gain, **mdl)
+            spin_gain_arrays(rows, **gain, **mdl)
         else:
-            simulate(rows, **mdl)
+            simulate_arrays(rows, **mdl)
