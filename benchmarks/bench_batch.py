@@ -2,6 +2,7 @@
 
     python benchmarks/bench_batch.py            # 10^7 runs (several minutes)
     python benchmarks/bench_batch.py --n 1000000
+    python benchmarks/bench_batch.py --repeat 3 # each command 3 times, alternated: medians
 
 Each configuration runs `spart-uq run` on a plain Monte Carlo study of spin gain
 (Table 1 row 2, six uncertain coefficients: studies/mc_scale.toml with N set by
@@ -22,6 +23,12 @@ not pay, so its ratio is below that of the chunks alone.
 Each run's folder (1.4 GB at 10^7 runs) is removed, and the page cache's dirty
 pages flushed, before the next run starts: left in place, the later runs met
 the kernel writing the earlier ones back.
+
+With ``--repeat R`` each command runs R times, the commands alternated round by
+round (the order reversed every other round), and the times printed are the
+medians (each run's in brackets), the peak memory the largest: this machine's
+host changes speed from one minute to the next, and one run of each command
+moved the whole command's ratio by 0.1 between two calls.
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ import hashlib
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -130,48 +138,83 @@ def pool_only(study, out, jobs):
     return float(res.stdout.split()[-1])
 
 
+def rounds(configs, repeat, measure):
+    """``measure(config)`` for each config, ``repeat`` times alternated (reversed every
+    other round); returns config -> list of results."""
+    out = {c: [] for c in configs}
+    for r in range(repeat):
+        for c in (configs if r % 2 == 0 else configs[::-1]):
+            out[c].append(measure(c))
+    return out
+
+
+def times(values):
+    """'median s' (with each value in brackets when there are several)."""
+    text = f"{statistics.median(values):7.1f} s"
+    return text + (f" ({', '.join(f'{v:.1f}' for v in values)})" if len(values) > 1 else "")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10_000_000, help="Monte Carlo runs")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs of each command, alternated; medians printed (default 1)")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat: must be >= 1; got {args.repeat}")
     text = (ROOT / "studies" / "mc_scale.toml").read_text()
     text = re.sub(r"N = \d+", f"N = {args.n}", text)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         study = tmp / "mc_bench.toml"
         study.write_text(text)
-        res = {}
         one = shutil.which("taskset") is not None
+        configs = (("core0",) if one else ()) + (1, 2)
         kept = {}
-        for key, jobs in ((("core0", 1),) if one else ()) + ((1, 1), (2, 2)):
-            res[key] = run(study, tmp / f"jobs{key}", jobs, one_core=key == "core0")
-            kept[key] = results_of(tmp / f"jobs{key}")
-            settle(tmp / f"jobs{key}")
-            wall, model_s, peak = res[key]
-            label = "taskset -c 0 --jobs 1" if key == "core0" else f"--jobs {jobs}"
-            print(f"{label:22s}: wall {wall:7.1f} s, model runs {model_s:7.1f} s = "
-                  f"{args.n / model_s:,.0f} runs/s, peak memory {peak / 2**30:.2f} GiB")
+
+        def command(key):
+            out = tmp / f"jobs{key}"
+            result = run(study, out, 1 if key == "core0" else key, one_core=key == "core0")
+            kept.setdefault(key, set()).add(results_of(out))
+            settle(out)
+            return result
+
+        res = rounds(configs, args.repeat, command)
+        med = {k: (statistics.median(r[0] for r in v), statistics.median(r[1] for r in v),
+                   max(r[2] for r in v)) for k, v in res.items()}
+        for key in configs:
+            label = "taskset -c 0 --jobs 1" if key == "core0" else f"--jobs {key}"
+            wall, model_s, peak = med[key]
+            print(f"{label:22s}: wall {times([r[0] for r in res[key]])}, model runs "
+                  f"{times([r[1] for r in res[key]])} = {args.n / model_s:,.0f} runs/s, "
+                  f"peak memory {peak / 2**30:.2f} GiB")
         if one:
             print(f"speed-up, whole command, 2 workers on 2 cores against taskset -c 0 --jobs 1: "
-                  f"{res['core0'][0] / res[2][0]:.2f}x (target >= 1.8)")
+                  f"{med['core0'][0] / med[2][0]:.2f}x (target >= 1.8)")
         print(f"speed-up of 2 workers over 1 in the command's model-run phase: "
-              f"{res[1][1] / res[2][1]:.2f}x")
+              f"{med[1][1] / med[2][1]:.2f}x")
         print(f"speed-up, whole command, --jobs 2 against --jobs 1 (both on every core): "
-              f"{res[1][0] / res[2][0]:.2f}x")
-        pool = {}
-        for jobs in (1, 2):
-            pool[jobs] = pool_only(study, tmp / f"pool{jobs}", jobs)
-            settle(tmp / f"pool{jobs}")
-            print(f"worker pool alone, {jobs} worker{'s' if jobs > 1 else ''}: "
-                  f"{pool[jobs]:6.1f} s = {args.n / pool[jobs]:,.0f} runs/s "
-                  "(run_chunks: chunks computed, encoded, checksummed, written)")
-        print(f"speed-up of 2 workers over 1 (worker pool alone): {pool[1] / pool[2]:.2f}x "
-              "(target >= 1.7)")
-        print(f"peak memory of the process tree with 2 workers: {res[2][2] / 2**30:.2f} GiB "
-              "(target < 1.0 GiB)")
-        print(f"identical results: summary.csv {kept[1][0] == kept[2][0]}, samples (run, L_tot, G) "
-              f"{kept[1][1] == kept[2][1]}")
+              f"{med[1][0] / med[2][0]:.2f}x")
 
+        def pool_run(jobs):
+            seconds = pool_only(study, tmp / f"pool{jobs}", jobs)
+            settle(tmp / f"pool{jobs}")
+            return seconds
+
+        pool = rounds((1, 2), args.repeat, pool_run)
+        for jobs in (1, 2):
+            print(f"worker pool alone, {jobs} worker{'s' if jobs > 1 else ''}: "
+                  f"{times(pool[jobs])} = {args.n / statistics.median(pool[jobs]):,.0f} runs/s "
+                  "(run_chunks: chunks computed, encoded, checksummed, written)")
+        print(f"speed-up of 2 workers over 1 (worker pool alone): "
+              f"{statistics.median(pool[1]) / statistics.median(pool[2]):.2f}x (target >= 1.7)")
+        print(f"peak memory of the process tree with 2 workers: {med[2][2] / 2**30:.2f} GiB "
+              "(target < 1.0 GiB)")
+        same = {k: len(v) == 1 for k, v in kept.items()}
+        print(f"identical results: summary.csv {next(iter(kept[1]))[0] == next(iter(kept[2]))[0]}, "
+              f"samples (run, L_tot, G) {next(iter(kept[1]))[1] == next(iter(kept[2]))[1]}"
+              + (f"; each command the same in every round: {all(same.values())}"
+                 if args.repeat > 1 else ""))
 
 if __name__ == "__main__":
     main()
