@@ -33,7 +33,8 @@ def _parser():
     r = sub.add_parser("run", help="run a study file")
     r.add_argument("study", help="TOML study file (see studies/)")
     r.add_argument("--out", help="output folder (default outputs/<study name>)")
-    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores this process may use)")
+    r.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: the cores this process may use)")
     r.add_argument("--backend", choices=BACKENDS, default="loky",
                    help="loky: processes on this machine; dask: a dask.distributed cluster")
     r.add_argument("--scheduler", help="address of a running dask scheduler, e.g. "

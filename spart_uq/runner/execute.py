@@ -96,7 +96,8 @@ def run_chunks(
         JSON-serialisable identity of the run (study hash, seed, n_chunks,
         rows_per_chunk, ...), kept in ``chunks/manifest.json``.
     jobs : int, optional
-        Workers, >= 1. None: the CPUs this process may use (:func:`spart_uq.cores.usable_cores`). 1 with ``backend="loky"``: run in
+        Workers, >= 1. None: the CPUs this process may use
+        (:func:`spart_uq.cores.usable_cores`). 1 with ``backend="loky"``: run in
         this process, without a pool.
     backend : {"loky", "dask"}
         joblib's loky process pool, or a dask.distributed cluster.

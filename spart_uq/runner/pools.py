@@ -6,9 +6,10 @@ A pool offers two methods, used by :mod:`spart_uq.runner.execute`:
     Generator of ``(i, data)`` pairs in completion order, ``data`` being the
     encoded chunk (:func:`~spart_uq.runner.store.encode_chunk`, dask), or None
     where the pool stored it itself (:func:`~spart_uq.runner.store.store_chunk`,
-    this module's pools); chunks are submitted in the order of ``indices``. A worker process that dies ends the
-    generator with :class:`WorkerDied` naming the chunks that may have been on it
-    (loky cannot say which one killed it, so all chunks dispatched and not returned).
+    this module's pools); chunks are submitted in the order of ``indices``. A
+    worker process that dies ends the generator with :class:`WorkerDied` naming
+    the chunks that may have been on it (loky cannot say which one killed it, so
+    all chunks dispatched and not returned).
 ``run_isolated(task, i)``
     Chunk ``i`` (its data as above) computed alone in a worker process, so that a death can be
     blamed on it; raises :class:`WorkerDied` if that worker dies too.

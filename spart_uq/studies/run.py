@@ -48,7 +48,8 @@ def run_study(path, *, out=None, jobs=None, backend="loky", scheduler=None, fres
     out : str or os.PathLike, optional, keyword-only
         Output folder; default ``outputs/<study name>``.
     jobs : int, optional, keyword-only
-        Worker processes (default: the cores this process may use, :func:`~spart_uq.cores.usable_cores`).
+        Worker processes (default: the cores this process may use,
+        :func:`~spart_uq.cores.usable_cores`).
     backend : {'loky', 'dask'}, keyword-only
         joblib's process pool or a dask.distributed cluster.
     scheduler : str, optional, keyword-only
