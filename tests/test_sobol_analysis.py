@@ -333,8 +333,8 @@ def test_bad_seed_replicates_and_design_length_are_named():
 
 def test_the_summary_and_the_indices_need_no_scipy_stats():
     """Their normal and t quantiles come from scipy.special (scipy.stats' own
-    functions for them, to the bit): scipy.stats takes about six times as long
-    to import, a second of a library user's first call."""
+    functions for them, to the bit): scipy.stats takes much longer to import,
+    which a library user's first call would wait for."""
     import subprocess
     import sys
     code = """

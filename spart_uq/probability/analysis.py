@@ -197,8 +197,8 @@ def summarize(values, *, output, conf_level=0.95, num_resamples=200, seed=0, gro
     rows = [(output, "n_runs", n_all, np.nan, np.nan), (output, "n_ok", v.size, np.nan, np.nan)]
     if v.size == 0:
         return pd.DataFrame(rows, columns=["output", "statistic", "value", "low", "high"])
-    # scipy.stats.norm.ppf is ndtri, to the bit; scipy.special imports in a sixth of
-    # the time of scipy.stats, which the report's thread may be importing meanwhile
+    # scipy.stats.norm.ppf is ndtri, to the bit; scipy.special imports much faster
+    # than scipy.stats, which a library user's first call would otherwise wait for
     from scipy.special import ndtri
     z = ndtri(0.5 + conf_level / 2)
     qs = {"q05": 0.05, "q50": 0.5, "q95": 0.95}

@@ -4,8 +4,8 @@ A chunk's model runs allocate and free many arrays of one column (100,000 rows
 of float64: 800 KB).  glibc's malloc gives such a block back to the kernel when
 it is freed (an ``mmap`` above its threshold, or the top of the heap above its
 trim threshold), so each chunk's arrays were page-faulted and zero-filled by the
-kernel again: about three times the minor page faults, and a chunk's system time
-(docs/benchmarks.md, session 8).  While a process computes chunks, both
+kernel again, in system time the chunk waits for (docs/benchmarks.md, "The heap
+a chunk frees, kept").  While a process computes chunks, both
 thresholds are raised above a chunk's largest array, so the freed blocks stay in
 the heap and are reused.  Nothing changes where the C library is not glibc.
 """

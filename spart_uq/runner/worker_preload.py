@@ -4,9 +4,10 @@ Imported by the forkserver that :mod:`spart_uq.runner.pools` starts: each loky
 worker is then forked from that server with numpy, pyarrow, the package and the
 base variant's numba kernels already loaded, instead of importing and loading
 them itself (docs/benchmarks.md).  Not pandas: a study's chunks go from the
-solver's arrays to Arrow without it (:meth:`~spart_uq.studies.evaluate.Evaluator.table`),
-and its import was about a third of the preload that the first workers wait
-for.  Importing this module anywhere else costs the same once and changes nothing.
+solver's arrays to Arrow without it
+(:meth:`~spart_uq.studies.evaluate.Evaluator.table`), and its import was a large
+share of the preload that the first workers wait for.  Importing this module
+anywhere else costs the same once and changes nothing.
 """
 from __future__ import annotations
 

@@ -211,7 +211,7 @@ def _build_chunk_schema(columns, template=None):
     so a worker derives it once.  With the ``template`` of :func:`arrow_template`
     (made where the task was, in the command's process) it is put together from
     each column kind's type and metadata, without pandas: the workers are forked
-    without it, and importing it was about a third of the preload they wait for
+    without it, whose import was a large share of the preload they wait for
     (:mod:`spart_uq.runner.worker_preload`).  Without one, or for a dtype it does
     not hold, it is taken from an empty DataFrame.
     """
