@@ -61,3 +61,17 @@ def test_a_frame_of_gas_inputs_alone_keeps_its_index():
     np.testing.assert_allclose(out["L_spin"], [131.3684809154799, 133.42641907412676],
                                rtol=1e-12)
     np.testing.assert_allclose(out["L_twin"], L_TWIN[:1] * 2, rtol=1e-12)
+
+
+def test_a_frames_rows_are_the_tables_rows_even_of_nominal_values():
+    """A DataFrame's rows are the result's: three rows and no columns are three
+    nominal SPARTs (entry at 280.2 m/s), and one row gives arrays of one row, not
+    scalars."""
+    arrays, index = spin_gain_arrays(pd.DataFrame(index=[10, 11, 12]))
+    assert index.tolist() == [10, 11, 12]
+    np.testing.assert_allclose(arrays["L_spin"], [L_SPIN[0]] * 3, rtol=1e-12)
+    arrays, index = spin_gain_arrays(pd.DataFrame({"V_ent": [150.0]}, index=[7]))
+    assert arrays["L_spin"].shape == (1,) and arrays["G"].shape == (1,)
+    assert index.tolist() == [7]
+    np.testing.assert_allclose(arrays["L_spin"], L_SPIN[1:], rtol=1e-12)
+    np.testing.assert_allclose(arrays["G"], G[1:], rtol=1e-10)
