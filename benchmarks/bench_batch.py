@@ -175,7 +175,7 @@ def main():
         def command(key):
             out = tmp / f"jobs{key}"
             result = run(study, out, 1 if key == "core0" else key, one_core=key == "core0")
-            kept.setdefault(key, set()).add(results_of(out))
+            kept.setdefault(key, []).append(results_of(out))
             settle(out)
             return result
 
@@ -210,11 +210,12 @@ def main():
               f"{statistics.median(pool[1]) / statistics.median(pool[2]):.2f}x (target >= 1.7)")
         print(f"peak memory of the process tree with 2 workers: {med[2][2] / 2**30:.2f} GiB "
               "(target < 1.0 GiB)")
-        same = {k: len(v) == 1 for k, v in kept.items()}
-        print(f"identical results: summary.csv {next(iter(kept[1]))[0] == next(iter(kept[2]))[0]}, "
-              f"samples (run, L_tot, G) {next(iter(kept[1]))[1] == next(iter(kept[2]))[1]}"
-              + (f"; each command the same in every round: {all(same.values())}"
-                 if args.repeat > 1 else ""))
+        (summary1, samples1), (summary2, samples2) = kept[1][0], kept[2][0]
+        steady = all(r == v[0] for v in kept.values() for r in v)
+        print(f"identical results: summary.csv {summary1 == summary2}, samples (run, L_tot, G) "
+              f"{samples1 == samples2}"
+              + (f"; each command the same in every round: {steady}" if args.repeat > 1 else ""))
+
 
 if __name__ == "__main__":
     main()

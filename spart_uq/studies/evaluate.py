@@ -316,9 +316,10 @@ _status_dictionary = functools.lru_cache(maxsize=2)(_build_status_dictionary)
 
 def ishigami(values, a=7.0, b=0.1):
     """Ishigami's function Y = sin x1 + a sin^2 x2 + b x3^4 sin x1, as a model table."""
+    import pandas as pd
+
     x1, x2, x3 = values["x1"], values["x2"], values["x3"]
     y = np.sin(x1) + a * np.sin(x2) ** 2 + b * x3 ** 4 * np.sin(x1)
-    import pandas as pd
     return pd.DataFrame({"Y": y, "status": "ok"})
 
 
