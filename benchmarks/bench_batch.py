@@ -9,7 +9,10 @@ Each configuration runs `spart-uq run` on a plain Monte Carlo study of spin gain
 --n) in its own subprocess, into its own folder, while a monitor thread samples
 the resident memory of the whole process tree (the CLI and its workers) every
 0.1 s.  Printed: wall time, model runs per second, the 2-worker speed-up, peak
-memory, and whether the two runs' summary.csv and samples.parquet are identical.
+memory, the CPU time of the process tree (its resource usage, from wait4), and
+whether the two runs' summary.csv and samples.parquet are identical.  From the
+CPU time follows the most that two cores could give the command: its wall time
+can be no shorter than half the CPU time it spends on them.
 
 The whole command is also run confined to one core (``taskset -c 0``, --jobs 1,
 where taskset exists): the figure for what both cores buy a user.  The benchmark
@@ -81,15 +84,19 @@ def run(study, out, jobs, one_core=False):
 
     th = threading.Thread(target=watch, daemon=True)
     th.start()
-    rc = p.wait()
+    # wait4, not wait: the command's resource usage, which counts every process
+    # of its tree that was reaped (the forkserver's workers by the forkserver, the
+    # forkserver by the command), where sampling would miss each one's last 0.1 s
+    _, status, usage = os.wait4(p.pid, 0)
+    p.returncode = rc = os.waitstatus_to_exitcode(status)
+    wall = time.perf_counter() - t0
     done.set()
     th.join()
     if rc:
         raise SystemExit(f"run with --jobs {jobs} failed (exit {rc})")
-    wall = time.perf_counter() - t0
     report = (out / "report.md").read_text()
     model_s = float(re.search(r"\| base: model runs \| ([0-9.e+]+) \|", report).group(1))
-    return wall, model_s, peak[0]
+    return wall, model_s, peak[0], usage.ru_utime + usage.ru_stime
 
 
 def results_of(out):
@@ -181,16 +188,24 @@ def main():
 
         res = rounds(configs, args.repeat, command)
         med = {k: (statistics.median(r[0] for r in v), statistics.median(r[1] for r in v),
-                   max(r[2] for r in v)) for k, v in res.items()}
+                   max(r[2] for r in v), statistics.median(r[3] for r in v))
+               for k, v in res.items()}
         for key in configs:
             label = "taskset -c 0 --jobs 1" if key == "core0" else f"--jobs {key}"
-            wall, model_s, peak = med[key]
+            wall, model_s, peak, _ = med[key]
             print(f"{label:22s}: wall {times([r[0] for r in res[key]])}, model runs "
                   f"{times([r[1] for r in res[key]])} = {args.n / model_s:,.0f} runs/s, "
-                  f"peak memory {peak / 2**30:.2f} GiB")
+                  f"peak memory {peak / 2**30:.2f} GiB, CPU time of its process tree "
+                  f"{times([r[3] for r in res[key]])}")
         if one:
             print(f"speed-up, whole command, 2 workers on 2 cores against taskset -c 0 --jobs 1: "
                   f"{med['core0'][0] / med[2][0]:.2f}x (target >= 1.8)")
+            # two cores cannot finish in less wall time than half the CPU time that
+            # the two-core command spends: its own bound, whatever the scheduling
+            print(f"  the most that both cores could give this command: its CPU time "
+                  f"{med[2][3]:.1f} s over 2 cores = {med[2][3] / 2:.1f} s, "
+                  f"{med['core0'][0] / (med[2][3] / 2):.2f}x; the cores were busy "
+                  f"{med[2][3] / (2 * med[2][0]):.0%} of its wall time")
         print(f"speed-up of 2 workers over 1 in the command's model-run phase: "
               f"{med[1][1] / med[2][1]:.2f}x")
         print(f"speed-up, whole command, --jobs 2 against --jobs 1 (both on every core): "
