@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["affinity_cores", "usable_cores"]
+__all__ = ["BLAS_THREADS", "affinity_cores", "one_blas_thread", "usable_cores"]
 
 
 def usable_cores() -> int:
@@ -27,3 +27,23 @@ def affinity_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):   # macOS, Windows
         return max(1, os.cpu_count() or 1)
+
+
+#: The environment variables that set the BLAS libraries' threads (OpenBLAS, as in
+#: numpy's and scipy's wheels; MKL; Apple's Accelerate), read when a library loads.
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+
+
+def one_blas_thread(environ=None) -> None:
+    """One BLAS thread for the command and every process it starts, where the user
+    has not chosen a number (``environ``: default ``os.environ``; before numpy loads).
+
+    The command spreads its work over processes, not BLAS threads. With one BLAS
+    thread per core, OpenBLAS splits a long dot product's sum over its threads, so a
+    study's last digits changed with the cores it ran on (a Wilson interval of
+    ``band_mch.toml``, the FORM point of ``reliability_depth.toml``, at 1e-16
+    relative); and its idle threads spin after each call, on cores the workers need.
+    """
+    environ = os.environ if environ is None else environ
+    for name in BLAS_THREADS:
+        environ.setdefault(name, "1")

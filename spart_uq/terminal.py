@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 
-from .cores import affinity_cores
+from .cores import affinity_cores, one_blas_thread
 
 #: When the command started (before its heavy imports), for the report's start-up time.
 _STARTED = time.perf_counter()
@@ -192,9 +192,12 @@ def cli():
     report being written and the program ending (docs/benchmarks.md).
     ``gc.freeze`` moves those objects out of the collector's sight; they are
     freed with the process as before, only not traversed first.  Not in main
-    itself, which tests call in one long process.
+    itself, which tests call in one long process; nor the one BLAS thread
+    (:func:`~spart_uq.cores.one_blas_thread`), which must be set before numpy
+    loads.
     """
     import gc
+    one_blas_thread()   # before numpy loads, here or in the processes it starts
     code = main()
     gc.freeze()
     sys.exit(code)

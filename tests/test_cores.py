@@ -1,6 +1,7 @@
 """The CPUs a command may use: the default of --jobs and of every pool (spart_uq.cores)."""
 from __future__ import annotations
 
+import gc
 import os
 import subprocess
 import sys
@@ -52,3 +53,67 @@ def test_without_an_affinity_mask_the_machines_cpus_count(monkeypatch):
     assert cores.affinity_cores() == 3
     monkeypatch.setattr(os, "cpu_count", lambda: None)
     assert cores.affinity_cores() == 1
+
+
+def test_one_blas_thread_where_the_user_chose_none():
+    env = {"MKL_NUM_THREADS": "4", "PATH": "/bin"}
+    cores.one_blas_thread(env)
+    assert env == {"MKL_NUM_THREADS": "4", "PATH": "/bin", "OPENBLAS_NUM_THREADS": "1",
+                   "VECLIB_MAXIMUM_THREADS": "1"}
+    assert set(cores.BLAS_THREADS) <= set(env)
+
+
+def test_the_command_line_pins_blas_before_numpy_loads(monkeypatch):
+    """cli() sets the variables in its own environment (read by the BLAS library as it
+    loads, and inherited by the forkserver, its workers and the figures' children)
+    before main, where the imports happen."""
+    from spart_uq import terminal
+    for name in cores.BLAS_THREADS:
+        monkeypatch.delenv(name, raising=False)
+    seen = {}
+
+    def main():
+        seen.update({name: os.environ.get(name) for name in cores.BLAS_THREADS})
+        return 0
+    monkeypatch.setattr(terminal, "main", main)
+    monkeypatch.setattr(gc, "freeze", lambda: None)   # this long process's objects stay collectable
+    with pytest.raises(SystemExit) as stop:
+        terminal.cli()
+    assert stop.value.code == 0
+    assert seen == dict.fromkeys(cores.BLAS_THREADS, "1")
+
+
+# band_mch.toml (Table 1 rows 1-5, 20,000 LHS rows) on rows 1 and 2 and 11,000 rows: its
+# summary takes a dot product over the design rows (its clusters' residuals), which
+# OpenBLAS sums on all its threads, one per core, from 10,000 values on
+def small_band():
+    text = (Path(__file__).resolve().parents[1] / "studies" / "band_mch.toml").read_text()
+    for old, new in (("N = 20000", "N = 11000"), ("rows = [1, 2, 3, 4, 5]", "rows = [1, 2]"),
+                     ('outputs = ["L_tot", "L_in", "G"]', 'outputs = ["G"]')):
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
+@one_cpu
+@pytest.mark.skipif(len(getattr(os, "sched_getaffinity", lambda _: ())(0)) < 2,
+                    reason="needs two CPUs to compare with one")
+def test_a_studys_numbers_do_not_depend_on_the_cores_it_runs_on(tmp_path):
+    """The same study on one CPU and on all of them: the same tables, to the byte.
+    Without one BLAS thread, the summary's interval of P(G<0) differed in its last
+    digit (numpy's OpenBLAS splits the dot product over its threads)."""
+    study = tmp_path / "band.toml"
+    study.write_text(small_band())
+    env = {k: v for k, v in os.environ.items() if k not in cores.BLAS_THREADS}
+    env["PYTHONPATH"] = str(Path(spart_uq.__file__).resolve().parents[1])
+    first = min(os.sched_getaffinity(0))
+    tables = {}
+    for name, bind in (("one", True), ("all", False)):
+        out = subprocess.run(
+            [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--quiet",
+             "--out", str(tmp_path / name)], capture_output=True, text=True, env=env,
+            cwd=tmp_path, preexec_fn=(lambda: os.sched_setaffinity(0, {first})) if bind else None)
+        assert out.returncode == 0, out.stderr
+        tables[name] = {p.name: p.read_bytes() for p in sorted((tmp_path / name).glob("*.csv"))}
+    assert "summary.csv" in tables["one"]
+    assert tables["one"] == tables["all"]
