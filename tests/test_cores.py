@@ -68,8 +68,9 @@ def test_the_command_line_pins_blas_before_numpy_loads(monkeypatch):
     loads, and inherited by the forkserver, its workers and the figures' children)
     before main, where the imports happen."""
     from spart_uq import terminal
-    for name in cores.BLAS_THREADS:
-        monkeypatch.delenv(name, raising=False)
+    # a copy of the environment, so that what cli() sets does not outlive the test
+    monkeypatch.setattr(os, "environ", {k: v for k, v in os.environ.items()
+                                        if k not in cores.BLAS_THREADS})
     seen = {}
 
     def main():
