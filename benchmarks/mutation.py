@@ -96,6 +96,8 @@ TARGETS = {
                   "-k", "not numba_kernel"]),
     # the chunk processes' malloc settings, and a chunk's Arrow schema and columns
     "heap": (["spart_uq/runner/heap.py"], ["tests/test_heap.py"]),
+    # the usable cores and the command's one BLAS thread
+    "cores": (["spart_uq/cores.py"], ["tests/test_cores.py"]),
     "evaluate": (["spart_uq/studies/evaluate.py"],
                  ["tests/test_chunk_schema.py", "tests/test_chunk_table.py",
                   "tests/test_chunk_task.py", "tests/test_gain_pins2.py",

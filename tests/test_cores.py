@@ -47,6 +47,17 @@ def test_a_process_bound_to_one_cpu_runs_its_chunks_in_itself(tmp_path):
     assert out.stdout.split() == ["True", "1", "1", "sequential", "1"]
 
 
+def test_one_cpu_is_one_core(monkeypatch):
+    """In this process too (the bound subprocess above is not followed by mutmut):
+    one CPU is one core, not the floor of 1 raised."""
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3}, raising=False)
+    assert cores.affinity_cores() == 1
+    monkeypatch.setattr(joblib, "cpu_count", lambda: 1)
+    assert cores.usable_cores() == 1
+    monkeypatch.setattr(joblib, "cpu_count", lambda: 0)   # never fewer than one
+    assert cores.usable_cores() == 1
+
+
 def test_without_an_affinity_mask_the_machines_cpus_count(monkeypatch):
     monkeypatch.delattr(os, "sched_getaffinity", raising=False)
     monkeypatch.setattr(os, "cpu_count", lambda: 3)
