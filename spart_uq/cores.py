@@ -1,4 +1,5 @@
-"""How many CPUs a command may use: the default of ``--jobs`` and of every pool.
+"""How many CPUs a command may use: the default of ``--jobs`` and of every pool; and
+the one BLAS thread of the command line (:func:`one_blas_thread`).
 
 ``os.cpu_count()`` counts the machine's CPUs, not those this process may run on:
 under ``taskset``, in a batch job bound to some cores (SLURM's cpusets) or in a
@@ -40,9 +41,9 @@ def one_blas_thread(environ=None) -> None:
 
     The command spreads its work over processes, not BLAS threads. With one BLAS
     thread per core, OpenBLAS splits a long dot product's sum over its threads, so a
-    study's last digits changed with the cores it ran on (a Wilson interval of
-    ``band_mch.toml``, the FORM point of ``reliability_depth.toml``, at 1e-16
-    relative); and its idle threads spin after each call, on cores the workers need.
+    study's last digits would change with the cores it runs on (docs/benchmarks.md,
+    "One BLAS thread"); and its idle threads spin after each call, on cores the
+    workers need.
     """
     environ = os.environ if environ is None else environ
     for name in BLAS_THREADS:
