@@ -118,13 +118,15 @@ def test_a_studys_numbers_do_not_depend_on_the_cores_it_runs_on(tmp_path):
     study.write_text(small_band())
     env = {k: v for k, v in os.environ.items() if k not in cores.BLAS_THREADS}
     env["PYTHONPATH"] = str(Path(spart_uq.__file__).resolve().parents[1])
-    first = min(os.sched_getaffinity(0))
+    # the command bound to the first CPU by itself, as taskset would (no preexec_fn:
+    # it is not safe in a process with threads)
+    one = ("import os, runpy; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+           "runpy.run_module('spart_uq.terminal', run_name='__main__')")
     tables = {}
-    for name, bind in (("one", True), ("all", False)):
+    for name, start in (("one", ["-c", one]), ("all", ["-m", "spart_uq.terminal"])):
         out = subprocess.run(
-            [sys.executable, "-m", "spart_uq.terminal", "run", str(study), "--quiet",
-             "--out", str(tmp_path / name)], capture_output=True, text=True, env=env,
-            cwd=tmp_path, preexec_fn=(lambda: os.sched_setaffinity(0, {first})) if bind else None)
+            [sys.executable, *start, "run", str(study), "--quiet", "--out", str(tmp_path / name)],
+            capture_output=True, text=True, env=env, cwd=tmp_path)
         assert out.returncode == 0, out.stderr
         tables[name] = {p.name: p.read_bytes() for p in sorted((tmp_path / name).glob("*.csv"))}
     assert "summary.csv" in tables["one"]
