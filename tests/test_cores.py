@@ -13,6 +13,9 @@ import pytest
 import spart_uq
 from spart_uq import cores
 
+#: the folder of the spart_uq under test, for the subprocesses' PYTHONPATH
+PACKAGE_ROOT = str(Path(spart_uq.__file__).resolve().parents[1])
+
 one_cpu = pytest.mark.skipif(not hasattr(os, "sched_setaffinity"),
                              reason="needs an affinity mask (Linux)")
 
@@ -40,7 +43,7 @@ def test_the_usable_cores_are_joblibs_and_the_affinity_masks():
 def test_a_process_bound_to_one_cpu_runs_its_chunks_in_itself(tmp_path):
     """jobs=None under a one-CPU affinity mask: one process, no pool (os.cpu_count()
     still counts the machine's CPUs)."""
-    env = {**os.environ, "PYTHONPATH": str(Path(spart_uq.__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": PACKAGE_ROOT}
     out = subprocess.run([sys.executable, "-c", BOUND, str(Path(__file__).parent),
                           str(tmp_path / "run")], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
@@ -98,8 +101,8 @@ def test_the_command_line_pins_blas_before_numpy_loads(monkeypatch):
 # band_mch.toml (Table 1 rows 1-5, 20,000 LHS rows) on rows 1 and 2 and 11,000 rows: its
 # summary takes a dot product over the design rows (its clusters' residuals), which
 # OpenBLAS sums on all its threads, one per core, from 10,000 values on
-def small_band():
-    text = (Path(__file__).resolve().parents[1] / "studies" / "band_mch.toml").read_text()
+def small_band(shipped_studies):
+    text = (shipped_studies / "band_mch.toml").read_text()
     for old, new in (("N = 20000", "N = 11000"), ("rows = [1, 2, 3, 4, 5]", "rows = [1, 2]"),
                      ('outputs = ["L_tot", "L_in", "G"]', 'outputs = ["G"]')):
         assert old in text
@@ -110,14 +113,14 @@ def small_band():
 @one_cpu
 @pytest.mark.skipif(len(getattr(os, "sched_getaffinity", lambda _: ())(0)) < 2,
                     reason="needs two CPUs to compare with one")
-def test_a_studys_numbers_do_not_depend_on_the_cores_it_runs_on(tmp_path):
+def test_a_studys_numbers_do_not_depend_on_the_cores_it_runs_on(tmp_path, shipped_studies,
+                                                                write_study):
     """The same study on one CPU and on all of them: the same tables, to the byte.
     Without one BLAS thread, the summary's interval of P(G<0) differed in its last
     digit (numpy's OpenBLAS splits the dot product over its threads)."""
-    study = tmp_path / "band.toml"
-    study.write_text(small_band())
+    study = write_study(small_band(shipped_studies), "band.toml")
     env = {k: v for k, v in os.environ.items() if k not in cores.BLAS_THREADS}
-    env["PYTHONPATH"] = str(Path(spart_uq.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = PACKAGE_ROOT
     # the command bound to the first CPU by itself, as taskset would (no preexec_fn:
     # it is not safe in a process with threads)
     one = ("import os, runpy; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
