@@ -206,6 +206,14 @@ def main():
                   f"{med[2][3]:.1f} s over 2 cores = {med[2][3] / 2:.1f} s, "
                   f"{med['core0'][0] / (med[2][3] / 2):.2f}x; the cores were busy "
                   f"{med[2][3] / (2 * med[2][0]):.0%} of its wall time")
+            # the whole command's ratio is held below its model runs' by what runs
+            # before and after them (start-up; analysis, figures, report), about as
+            # long on two cores as on one
+            rest1, rest2 = (med[k][0] - med[k][1] for k in ("core0", 2))
+            print(f"  the model runs: {med['core0'][1] / med[2][1]:.2f}x; the rest of the command "
+                  f"(start-up, analysis, figures, report): {rest1:.1f} s on one core, {rest2:.1f} s "
+                  f"on two. 1.8x needs the command in {med['core0'][0] / 1.8:.1f} s: with its model "
+                  f"runs as they are, the rest in {med['core0'][0] / 1.8 - med[2][1]:.1f} s")
         print(f"speed-up of 2 workers over 1 in the command's model-run phase: "
               f"{med[1][1] / med[2][1]:.2f}x")
         print(f"speed-up, whole command, --jobs 2 against --jobs 1 (both on every core): "
