@@ -98,6 +98,8 @@ TARGETS = {
     "heap": (["spart_uq/runner/heap.py"], ["tests/test_heap.py"]),
     # the usable cores and the command's one BLAS thread
     "cores": (["spart_uq/cores.py"], ["tests/test_cores.py"]),
+    # the analysis's columns gathered as the chunks are stored
+    "gather": (["spart_uq/runner/gather.py"], ["tests/test_gather.py"]),
     "evaluate": (["spart_uq/studies/evaluate.py"],
                  ["tests/test_chunk_schema.py", "tests/test_chunk_table.py",
                   "tests/test_chunk_task.py", "tests/test_gain_pins2.py",

@@ -42,6 +42,8 @@ QUICK = {
     "test_chunk_table.py": (),
     "test_chunk_schema.py": (),
     "test_count_values.py": (),
+    "test_gather.py": {"test_the_analysis_reads_no_chunk_back_and_its_tables_are_the_read_ones",
+                       "test_a_rerun_over_finished_chunks_gathers_them_too"},
     "test_heap.py": ("test_the_workers_keep_the_heap",),
     "test_fork_memory.py": (),
     "test_required_columns.py": (),

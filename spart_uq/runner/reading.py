@@ -114,20 +114,32 @@ def count_values(
     Categorical per chunk (which took most of a 10^7-run study's count).
     Arguments and errors as :func:`iter_chunks`.
     """
-    import pyarrow.compute as pc   # for a column without a dictionary only
-
     counts: dict = {}
     for path in _complete_paths(out_dir, n_chunks):
-        for part in _read_table(path, [column], verify=verify).column(0).chunks:
-            if pa.types.is_dictionary(part.type):
-                n = np.bincount(part.indices.drop_null().to_numpy(),
-                                minlength=len(part.dictionary))
-                pairs = zip(part.dictionary.to_pylist(), n.tolist())
-            else:
-                pairs = ((d["values"], d["counts"]) for d in pc.value_counts(part).to_pylist())
-            for value, k in pairs:
-                if k and value is not None:
-                    counts[value] = counts.get(value, 0) + int(k)
+        add_counts(counts, value_counts(_read_table(path, [column], verify=verify).column(0)))
+    return counts
+
+
+def value_counts(column: pa.ChunkedArray) -> list[tuple]:
+    """(value, count) pairs of one chunk's column, each value that occurs, in the
+    order :func:`count_values` meets them (a dictionary's order, or the values')."""
+    import pyarrow.compute as pc   # for a column without a dictionary only
+
+    out = []
+    for part in column.chunks:
+        if pa.types.is_dictionary(part.type):
+            n = np.bincount(part.indices.drop_null().to_numpy(), minlength=len(part.dictionary))
+            pairs = zip(part.dictionary.to_pylist(), n.tolist())
+        else:
+            pairs = ((d["values"], d["counts"]) for d in pc.value_counts(part).to_pylist())
+        out += [(value, int(k)) for value, k in pairs if k and value is not None]
+    return out
+
+
+def add_counts(counts: dict, pairs: list[tuple]) -> dict:
+    """Add :func:`value_counts` pairs into ``counts`` ({value: count}); returns it."""
+    for value, k in pairs:
+        counts[value] = counts.get(value, 0) + k
     return counts
 
 

@@ -2,8 +2,10 @@
 reading the runs back, and the summary, status and band tables."""
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -12,6 +14,7 @@ from ...cores import usable_cores
 from ...probability import analysis
 from ...runner import ExecutionError, count_values, iter_chunks, read_chunks, run_chunks
 from ...runner.assemble import SamplesAssembler
+from ...runner.gather import ColumnGatherer
 from ...runner.pools import end_workers
 from ..evaluate import Evaluator, arrow_template
 
@@ -78,11 +81,11 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
         for k, (name, mdl, gain) in enumerate(study.variants):
             folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
             last = k == len(study.variants) - 1
-            ev = model_runs(study, name, mdl, gain, folder, result, opts, design, source,
-                            columns, last)
+            ev, gathered = model_runs(study, name, mdl, gain, folder, result, opts, design,
+                                      source, columns, last)
             while pending and pending[0].finished.is_set():   # those done meanwhile
                 record_variant(study, result, *pending.pop(0).result())
-            job = _Analysis(study, name, mdl, gain, folder, ev, analyse)
+            job = _Analysis(study, name, mdl, gain, folder, ev, analyse, gathered)
             if last or ev.n_runs > OVERLAP_RUNS:
                 for earlier in pending:
                     record_variant(study, result, *earlier.result())
@@ -103,7 +106,8 @@ OVERLAP_RUNS = 2_000_000   # runs of a variant whose analysis may overlap the ne
 
 def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None, columns=(),
                last=False):
-    """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator."""
+    """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator
+    and the :class:`~spart_uq.runner.gather.ColumnGatherer` of its analysis's columns."""
     n_design = (design.shape[0] if design is not None else
                 source.n_rows if source is not None else study.settings["N"])
     ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
@@ -113,33 +117,42 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
                    "chunk_rows": ev.chunk_rows}
     t = time.perf_counter()
     # samples.parquet, a folder of the chunk files hard-linked, is built as each
-    # chunk is on disk (runner/assemble.py)
+    # chunk is on disk (runner/assemble.py), and the analysis's columns gathered
+    gatherer = ColumnGatherer(folder, ev.n_chunks, ev.chunk_rows, ev.n_runs,
+                              analysis_columns(study), count="status")
+
     with SamplesAssembler(folder, ev.n_chunks) as assembler:
+        def ready(i):
+            assembler.ready(i)
+            gatherer.ready(i)
         stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
                            rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
-                           on_chunk=assembler.ready, **opts)
+                           on_chunk=ready, **opts)
         result.timings[f"{name}: model runs [s]"] = time.perf_counter() - t
         result.runs[name] = stats
     if last and stats.backend != "dask":
         # the analysis's peak memory without the idle workers' and the forkserver's
         # (started for a run that turned out to fit in one chunk, or to be complete)
         end_workers()
-    return ev
+    return ev, gatherer
 
 
 class _Analysis:
     """``analyse(study, folder, ev)`` of one variant, here or in :class:`_AnalysisThread`."""
 
-    def __init__(self, study, name, mdl, gain, folder, ev, analyse):
+    def __init__(self, study, name, mdl, gain, folder, ev, analyse, gathered=None):
         self.args = (study, folder, ev)
         self.variant = (name, mdl, gain, folder, ev)
         self.analyse, self.out, self.error = analyse, None, None
+        self.gathered = gathered
         self.finished = threading.Event()
 
     def run(self):
         t = time.perf_counter()
         try:
-            tables = self.analyse(*self.args)
+            with _gathered_for(self.args[1], self.gathered):
+                tables = self.analyse(*self.args)
+            self.gathered = None   # its columns' memory, before the figures
             seconds = time.perf_counter() - t
             # the base variant's runs for the figures, read here too, not between model runs
             _, folder, ev = self.args
@@ -203,6 +216,44 @@ def record_variant(study, result, name, mdl, gain, folder, ev, tables, seconds, 
         result.sample = sample
 
 
+_gathered: dict = {}   # output folder -> the ColumnGatherer of the analysis running on it
+
+
+@contextlib.contextmanager
+def _gathered_for(folder, gatherer):
+    """While a variant's analysis runs: the columns gathered from its chunks as they
+    were stored (:func:`read_runs`, :func:`status_counts` take them from there)."""
+    if gatherer is None:
+        yield
+        return
+    key = Path(folder)
+    _gathered[key] = gatherer
+    try:
+        yield
+    finally:
+        _gathered.pop(key, None)
+
+
+def analysis_columns(study):
+    """The columns of each run that :func:`analyse_variant` reads, besides any its
+    caller names: the outputs, and with several scenarios the bands' columns."""
+    cols = set(study.outputs)
+    if len(study.scenarios) > 1:
+        cols |= {"scenario", "M_ch", "V_ent", "L_in", "L_tot"}
+        cols |= {"G", "L_twin"} if study.needs_gain else set()
+    return sorted(cols)
+
+
+def read_runs(folder, n_chunks, columns):
+    """``columns`` of every run in run order: those gathered as the chunks were
+    stored, where the analysis running on ``folder`` has them, else read back."""
+    gatherer = _gathered.get(Path(folder))
+    data = gatherer.frame(columns) if gatherer is not None else None
+    if data is None:
+        data = read_chunks(folder, n_chunks, columns=columns, verify=False)
+    return data
+
+
 def _map_outputs(fn, outputs, n_rows, threads_from=1_000_000):
     """``[fn(o) for o in outputs]``, in threads from ``threads_from`` rows on.
 
@@ -236,11 +287,8 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
     (:func:`~spart_uq.probability.analysis.summarize`).
     """
     s, out = study.settings, {}
-    band_cols = {"V_ent", "L_in", "L_tot"} | ({"G", "L_twin"} if study.needs_gain else set())
     several = len(study.scenarios) > 1
-    cols = (set(study.outputs) | ({"scenario", "M_ch"} | band_cols if several else set())
-            | set(columns))
-    data = read_chunks(folder, ev.n_chunks, columns=sorted(cols), verify=False)
+    data = read_runs(folder, ev.n_chunks, sorted(set(analysis_columns(study)) | set(columns)))
     if indices is not None:
         out.update(indices(study, data))
     def summary(o):
@@ -263,7 +311,10 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
 
 def status_counts(folder, n_chunks):
     """Runs per status, most frequent first (ties in the categories' order)."""
-    counts = count_values(folder, n_chunks, "status", verify=False)
+    gatherer = _gathered.get(Path(folder))
+    counts = gatherer.counts() if gatherer is not None else None
+    if counts is None:
+        counts = count_values(folder, n_chunks, "status", verify=False)
     return pd.DataFrame(sorted(((str(k), v) for k, v in counts.items()), key=lambda kv: -kv[1]),
                         columns=["status", "count"])
 

@@ -44,10 +44,9 @@ def analyse(study, folder, ev):
     import pandas as pd
 
     from ...probability import analysis
-    from ...runner import read_chunks
     from . import _common
     s = study.settings
-    data = read_chunks(folder, ev.n_chunks, columns=list(study.outputs), verify=False)
+    data = _common.read_runs(folder, ev.n_chunks, list(study.outputs))
     out = indices(study, data)
     n_total = design(study).n_total
     out["summary"] = pd.concat([analysis.summarize(data[o].to_numpy()[:n_total], output=o,
