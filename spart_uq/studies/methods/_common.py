@@ -120,7 +120,6 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
     # chunk is on disk (runner/assemble.py), and the analysis's columns gathered
     gatherer = ColumnGatherer(folder, ev.n_chunks, ev.chunk_rows, ev.n_runs,
                               analysis_columns(study), count="status")
-
     with SamplesAssembler(folder, ev.n_chunks) as assembler:
         def ready(i):
             assembler.ready(i)
