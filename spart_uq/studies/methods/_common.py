@@ -233,20 +233,29 @@ def _gathered_for(folder, gatherer):
         _gathered.pop(key, None)
 
 
+#: the outputs whose bands over M_ch a study of several scenarios tabulates (the last
+#: two only where it runs the spin-gain twin)
+BAND_OUTPUTS = ("V_ent", "L_in", "L_tot", "G", "L_twin")
+
+
 def analysis_columns(study):
     """The columns of each run that :func:`analyse_variant` reads, besides any its
     caller names: the outputs, and with several scenarios the bands' columns."""
     cols = set(study.outputs)
     if len(study.scenarios) > 1:
-        cols |= {"scenario", "M_ch", "V_ent", "L_in", "L_tot"}
-        cols |= {"G", "L_twin"} if study.needs_gain else set()
+        cols |= {"scenario", "M_ch", *(BAND_OUTPUTS if study.needs_gain else BAND_OUTPUTS[:3])}
     return sorted(cols)
+
+
+def _gatherer(folder):
+    """The ColumnGatherer of the analysis running on ``folder``, or None."""
+    return _gathered.get(Path(folder))
 
 
 def read_runs(folder, n_chunks, columns):
     """``columns`` of every run in run order: those gathered as the chunks were
     stored, where the analysis running on ``folder`` has them, else read back."""
-    gatherer = _gathered.get(Path(folder))
+    gatherer = _gatherer(folder)
     data = gatherer.frame(columns) if gatherer is not None else None
     if data is None:
         data = read_chunks(folder, n_chunks, columns=columns, verify=False)
@@ -298,8 +307,7 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
     out["summary"] = pd.concat(_map_outputs(summary, study.outputs, len(data)),
                                ignore_index=True)
     if several:
-        band = band_table(data, [o for o in ("V_ent", "L_in", "L_tot", "G", "L_twin")
-                                 if o in data])
+        band = band_table(data, [o for o in BAND_OUTPUTS if o in data])
         rows = [sc.get("row") for sc in study.scenarios]
         if all(r is not None for r in rows):   # scenario j is Table 1 row rows[j]
             band.insert(1, "row", [rows[j] for j in band["scenario"]])
@@ -310,7 +318,7 @@ def analyse_variant(study, folder, ev, *, indices=None, columns=(), group=1, clu
 
 def status_counts(folder, n_chunks):
     """Runs per status, most frequent first (ties in the categories' order)."""
-    gatherer = _gathered.get(Path(folder))
+    gatherer = _gatherer(folder)
     counts = gatherer.counts() if gatherer is not None else None
     if counts is None:
         counts = count_values(folder, n_chunks, "status", verify=False)
