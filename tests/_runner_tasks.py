@@ -41,6 +41,14 @@ def failing_task(i: int, *, seed: int, rows: int, fail_on: int) -> pd.DataFrame:
     return toy_task(i, seed=seed, rows=rows)
 
 
+def failing_or_slow_task(i: int, *, seed: int, rows: int, fail_on: int,
+                         delay: float) -> pd.DataFrame:
+    """Chunk ``fail_on`` raises ValueError at once; the others are :func:`slow_task`."""
+    if i == fail_on:
+        raise ValueError(f"toy bug in chunk {i}")
+    return slow_task(i, seed=seed, rows=rows, delay=delay)
+
+
 def dying_task(
     i: int, *, seed: int, rows: int, die_on: int, marker_dir: str, always: bool = False
 ) -> pd.DataFrame:

@@ -270,6 +270,19 @@ def test_task_error_propagates_unchanged_after_storing_finished_chunks(tmp_path)
                    progress=False)
 
 
+def test_a_task_error_ends_the_chunks_still_running(tmp_path):
+    """The pool's other workers are stopped with the error: no chunk lands after it
+    (the folder's lock is released then, and another run may take the folder)."""
+    task = functools.partial(tasks.failing_or_slow_task, seed=SEED, rows=ROWS, fail_on=1,
+                             delay=1.0)
+    with pytest.raises(ValueError, match="toy bug in chunk 1"):
+        run(task, tmp_path, jobs=2)
+    at_error = completed_chunks(tmp_path, N)
+    time.sleep(2.0)   # a chunk left running would be stored by now
+    assert completed_chunks(tmp_path, N) == at_error
+    assert 1 not in at_error and len(at_error) < N - 1
+
+
 def _dying(tmp_path, always=False):
     marker_dir = tmp_path / "markers"
     marker_dir.mkdir()

@@ -21,14 +21,14 @@ The dask pool lives in :mod:`spart_uq.runner.dask_pool`.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
+from concurrent import futures
 import contextlib
+import itertools
 import os
 import signal
 import threading
 import time
-import warnings
 
-import joblib
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 
 from .. import forkserver
@@ -63,18 +63,6 @@ def _fork_from_server() -> None:
 
 
 @contextlib.contextmanager
-def _closing_quietly(results) -> Iterator:
-    """Close a joblib result generator, without joblib's warning about the tasks an
-    early stop leaves unused (we stop early only to raise an error of our own)."""
-    try:
-        yield results
-    finally:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=r".*tasks .*(executed|processed)")
-            results.close()
-
-
-@contextlib.contextmanager
 def _children_ignore_sigint() -> Iterator[None]:
     """Worker processes started in this block ignore SIGINT.
 
@@ -106,14 +94,10 @@ def end_workers() -> None:
     """
     from joblib.externals.loky import reusable_executor
 
-    for job in _prestarted:
-        job.abort.set()
-    for _ in range(2):   # again after the warm-up's thread: it may have started workers meanwhile
-        executor = getattr(reusable_executor, "_executor", None)
-        if executor is not None:
-            with contextlib.suppress(Exception), _quiet_manager_thread():
-                executor.shutdown(wait=True, kill_workers=True)
-        _drain_prestart(abort=True)
+    _drain_prestart(abort=True)
+    executor = getattr(reusable_executor, "_executor", None)
+    if executor is not None:
+        _kill(executor)
     forkserver.stop()   # its preloaded modules are not needed after the last pool
 
 
@@ -151,55 +135,35 @@ def prestart_workers(workers: int, warm: Callable | None = None) -> None:
     Where the workers come from the forkserver (:func:`_fork_from_server`), this
     only starts the server, which preloads the modules and the default kernels
     meanwhile, and ``warm`` is not run (a variant's other kernels load with its
-    first chunk).  Otherwise the workers are asked for from a thread.  The
-    forkserver and loky's resource tracker are started in this thread, so that
-    they ignore SIGINT as the workers must.
+    first chunk).  Otherwise the warm-up tasks are submitted, one per worker,
+    and not waited for.  The forkserver (or loky's resource tracker, which
+    loky's own start method needs) and the workers are started in this thread,
+    so that they ignore SIGINT as the workers must.
     """
     if workers < 2 or _prestarted:
         return
     _fork_from_server()
     with _children_ignore_sigint():
         _start_servers()
-    if forkserver.running():
-        # the server preloads what a worker needs and forks one at once when asked, so
-        # the first chunks ask for them; a thread asking now would wait behind this
-        # one's hold on the interpreter (the design) and get them later, not sooner
-        return
-    job = _WarmUp(workers, warm, os.getpid())
-    _prestarted.append(job)
-    job.start()
+        if forkserver.running():
+            # the server preloads what a worker needs and forks one at once when asked,
+            # so the first chunks ask for them
+            return
+        executor = _loky_executor(workers)
+        _prestarted.extend(executor.submit(_warm_up, warm, os.getpid())
+                           for _ in range(workers))
 
 
 def _start_servers() -> None:
-    """Start loky's resource tracker and the forkserver (if that is the start
-    method) now, in the calling thread (see :func:`prestart_workers`)."""
+    """Start the forkserver, if that is the start method, or else loky's resource
+    tracker (its own start method's workers report to it) now, in the calling
+    thread (see :func:`prestart_workers`)."""
     from joblib.externals.loky.backend import context, resource_tracker
 
-    resource_tracker.ensure_running()
     if context.get_start_method() == "forkserver":
         forkserver.start()
-
-
-class _WarmUp(threading.Thread):
-    """The warm-up tasks of :func:`prestart_workers`, submitted and waited for in
-    a thread of their own (joblib wants its generator consumed where it was
-    made); ``abort`` makes it stop waiting."""
-
-    def __init__(self, workers, warm, parent):
-        super().__init__(name="prestart-workers", daemon=True)
-        self.args_, self.abort = (workers, warm, parent), threading.Event()
-
-    def run(self):
-        workers, warm, parent = self.args_
-        with contextlib.suppress(Exception):   # the pool meets the error again
-            results = joblib.Parallel(
-                n_jobs=workers, backend="loky", max_nbytes=None,
-                return_as="generator_unordered", batch_size=1)(
-                joblib.delayed(_warm_up)(warm, parent) for _ in range(workers))
-            with _closing_quietly(results):
-                for _ in results:
-                    if self.abort.is_set():
-                        break
+    else:
+        resource_tracker.ensure_running()
 
 
 def _warm_up(warm, parent: int | None = None) -> None:
@@ -211,13 +175,12 @@ def _warm_up(warm, parent: int | None = None) -> None:
 
 
 def _drain_prestart(abort: bool = False) -> None:
-    """Wait for the warm-up tasks of :func:`prestart_workers` (the pool starts
-    once the workers are up), or with ``abort`` only for their thread to stop."""
-    while _prestarted:
-        job = _prestarted.pop()
-        if abort:
-            job.abort.set()
-        job.join()
+    """Wait for the warm-up tasks of :func:`prestart_workers` (the chunks follow
+    them on the same workers), or with ``abort`` forget them."""
+    jobs = _prestarted[:]
+    _prestarted.clear()
+    if not abort:
+        futures.wait(jobs)   # their errors are ignored: the chunks meet them again
 
 
 class WorkerDied(Exception):
@@ -326,12 +289,12 @@ class SequentialPool:
 
 
 class LokyPool:
-    """Chunks evaluated by ``joblib.Parallel`` on the loky backend.
+    """Chunks evaluated by loky's reusable process executor (joblib's).
 
     Parameters
     ----------
     workers : int
-        Number of worker processes, >= 2 (with 1, joblib would run in-process).
+        Number of worker processes, >= 2 (one runs in-process: :class:`SequentialPool`).
     store_in : path
         Folder the workers store their chunks in themselves.
     place : ChunkPlace, optional
@@ -345,62 +308,77 @@ class LokyPool:
         self.store_in = store_in
         self.place = place
 
-    def _call(self, task, i):
-        # a task may hand each chunk only what it reads (Evaluator.for_chunk): the
-        # rows of a large design, not all of it, travel with the chunk
-        part = task.for_chunk(i) if hasattr(task, "for_chunk") else task
-        return joblib.delayed(compute_and_store)(part, i, self.store_in, self.place,
-                                                 os.getpid())
-
     def map_unordered(self, task: Callable, indices: list[int]) -> Iterator[tuple[int, None]]:
         """Yield ``(i, None)`` as chunks are stored; see the module docstring."""
-        dispatched: list[int] = []
-        returned: set[int] = set()
-
-        def calls():
-            for i in indices:
-                dispatched.append(i)
-                yield self._call(task, i)
-
-        # One chunk per batch and one more queued per worker: a worker that finishes
+        # One chunk per task and one more queued per worker: a worker that finishes
         # starts its next chunk at once instead of waiting for the parent to write
-        # the last one (with pre_dispatch="n_jobs" the workers sat idle in turn:
-        # docs/benchmarks.md, "Batch runs").  A dead worker is blamed on the running and queued chunks;
-        # each is then retried alone, which finds the culprit.
+        # the last one (with one in flight per worker the workers sat idle in turn:
+        # docs/benchmarks.md, "Batch runs").  A dead worker is blamed on the running
+        # and queued chunks; each is then retried alone, which finds the culprit.
         _drain_prestart()
         _fork_from_server()
-        with _children_ignore_sigint():  # the pool's workers start here
-            results = self._parallel(pre_dispatch="2*n_jobs")(calls())
+        todo, running = iter(indices), {}
+        dispatched, returned = [], set()
+        executor = _loky_executor(self.workers)
         try:
-            with _closing_quietly(results):
-                for i, data in results:
+            while True:
+                with _children_ignore_sigint():   # a worker may start with a submission
+                    for i in itertools.islice(todo, 2 * self.workers - len(running)):
+                        dispatched.append(i)
+                        running[self._submit(executor, task, i)] = i
+                if not running:
+                    return
+                done, _ = futures.wait(running, return_when=futures.FIRST_COMPLETED)
+                for future in sorted(done, key=running.get):
+                    i = running.pop(future)
+                    try:
+                        stored = future.result()
+                    except TerminatedWorkerError as exc:
+                        raise WorkerDied(j for j in dispatched if j not in returned) from exc
                     returned.add(i)
-                    yield i, data
-        except TerminatedWorkerError as exc:
-            raise WorkerDied(i for i in dispatched if i not in returned) from exc
+                    yield stored
+        finally:
+            if running:   # stopped early (an error, Ctrl-C): no chunk may land after it
+                _kill(executor)
 
     def run_isolated(self, task: Callable, i: int) -> None:
         """Chunk ``i``, computed and stored alone in a worker process."""
         _drain_prestart()
         _fork_from_server()
+        with _children_ignore_sigint():  # a replacement worker starts here
+            executor = _loky_executor(self.workers)
+            future = self._submit(executor, task, i)
         try:
-            with _children_ignore_sigint():  # a replacement worker may start here
-                results = self._parallel()([self._call(task, i)])
-            ((_, data),) = results
+            return future.result()[1]
         except TerminatedWorkerError as exc:
             raise WorkerDied([i]) from exc
-        return data
 
-    def _parallel(self, **options) -> joblib.Parallel:
-        """A ``joblib.Parallel`` yielding results as they complete."""
-        # max_nbytes=None: arrays travel pickled with their task, not through
-        # joblib's memory-mapped files, whose reference counts loky's resource
-        # tracker cannot follow in workers forked by the forkserver
-        return joblib.Parallel(
-            n_jobs=self.workers,
-            backend="loky",
-            return_as="generator_unordered",
-            batch_size=1,
-            max_nbytes=None,
-            **options,
-        )
+    def _submit(self, executor, task, i):
+        # a task may hand each chunk only what it reads (Evaluator.for_chunk): the
+        # rows of a large design, not all of it, travel with the chunk
+        part = task.for_chunk(i) if hasattr(task, "for_chunk") else task
+        return executor.submit(compute_and_store, part, i, self.store_in, self.place,
+                               os.getpid())
+
+
+#: seconds an idle worker waits for the next chunk before it exits (joblib's default)
+_IDLE_SECONDS = 300
+
+
+def _loky_executor(workers: int):
+    """loky's reusable executor with ``workers`` workers (a new one after a death).
+
+    loky's, without ``joblib.Parallel`` around it: joblib's temporary-folder
+    manager starts loky's resource tracker, an interpreter of its own that
+    workers forked from the forkserver, sharing nothing through files, do not
+    need.  The warm-up of :func:`prestart_workers` and the pools take the same
+    executor (the same arguments), so the chunks run on the warmed workers.
+    """
+    from joblib.externals.loky import get_reusable_executor
+    return get_reusable_executor(max_workers=workers, timeout=_IDLE_SECONDS)
+
+
+def _kill(executor) -> None:
+    """End ``executor``'s workers now, their running chunks unfinished."""
+    with contextlib.suppress(Exception), _quiet_manager_thread():
+        executor.shutdown(wait=True, kill_workers=True)
