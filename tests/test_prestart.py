@@ -144,16 +144,18 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     import time
     psutil = __import__("pytest").importorskip("psutil")
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    errors = open(tmp_path / "stderr", "w+")   # why a command that ended early ended
     proc = subprocess.Popen([sys.executable, "-m", "spart_uq.terminal", "run",
                              "studies/mc_scale.toml", "--out", str(tmp_path / "o"), "--jobs",
                              "2", "--quiet"], cwd=repo, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+                            stderr=errors, start_new_session=True)
     try:
         deadline, workers = time.monotonic() + 120, []
-        while len(workers) < 2 and time.monotonic() < deadline:
+        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
             workers = loky_workers(psutil.Process(proc.pid))
             time.sleep(0.1)
-        assert len(workers) == 2, "no workers started"
+        errors.seek(0)
+        assert len(workers) == 2, f"no workers started; the command said: {errors.read()}"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         gone, alive = psutil.wait_procs(workers, timeout=10)
@@ -161,6 +163,7 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+        errors.close()
 
 
 def loky_workers(command):

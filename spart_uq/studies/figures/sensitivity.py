@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 
-from ._common import UNITS, _bars, _error_bars, _new_ax, _require, _select
+from ._common import UNITS, _error_bars, _new_ax, _require, _select
 
 _INDEX_COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
@@ -151,7 +151,8 @@ def _label_groups(names, x, y, radius=0.06):
             for g in groups]
 
 
-_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+_SUPERSCRIPT = str.maketrans("-0123456789",
+                             "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 
 
 def _power_of_two(value, _position=None):
