@@ -345,8 +345,8 @@ class LokyPool:
         """Chunk ``i``, computed and stored alone in a worker process."""
         _drain_prestart()
         _fork_from_server()
+        executor = _loky_executor(self.workers)
         with _children_ignore_sigint():  # a replacement worker starts here
-            executor = _loky_executor(self.workers)
             future = self._submit(executor, task, i)
         try:
             return future.result()[1]
@@ -373,9 +373,12 @@ def _loky_executor(workers: int):
     workers forked from the forkserver, sharing nothing through files, do not
     need.  The warm-up of :func:`prestart_workers` and the pools take the same
     executor (the same arguments), so the chunks run on the warmed workers.
+    Workers it starts (a new executor's, or a resized one's) ignore SIGINT
+    (:func:`_children_ignore_sigint`).
     """
     from joblib.externals.loky import get_reusable_executor
-    return get_reusable_executor(max_workers=workers, timeout=_IDLE_SECONDS)
+    with _children_ignore_sigint():
+        return get_reusable_executor(max_workers=workers, timeout=_IDLE_SECONDS)
 
 
 def _kill(executor) -> None:
