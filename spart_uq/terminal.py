@@ -186,21 +186,46 @@ def cli():
     """The ``spart-uq`` program: :func:`main`, then the exit with its status.
 
     Everything the command writes is written and closed, and its workers ended,
-    when main returns.  What is left is the interpreter's own shutdown, whose
-    garbage collections traverse every object the imports made (matplotlib,
-    pandas, scipy), several times over: the largest part of the time between the
-    report being written and the program ending (docs/benchmarks.md).
-    ``gc.freeze`` moves those objects out of the collector's sight; they are
-    freed with the process as before, only not traversed first.  Not in main
-    itself, which tests call in one long process; nor the one BLAS thread
-    (:func:`~spart_uq.cores.one_blas_thread`), which must be set before numpy
-    loads.
+    when main returns.  What is left is the interpreter's own shutdown: its
+    garbage collections, which traverse every object the imports made
+    (matplotlib, pandas, scipy) several times over, and then the teardown of
+    every module, object by object (docs/benchmarks.md).  ``gc.freeze`` moves
+    the objects out of the collector's sight, and :func:`_exit` leaves without
+    the teardown.  Not in main itself, which tests call in one long process;
+    nor the one BLAS thread (:func:`~spart_uq.cores.one_blas_thread`), which
+    must be set before numpy loads.
     """
     import gc
     one_blas_thread()   # before numpy loads, here or in the processes it starts
     code = main()
     gc.freeze()
-    sys.exit(code)
+    _exit(code)
+
+
+def _exit(code):
+    """End the process with status ``code`` as the interpreter would, less the
+    teardown of its modules' objects, which the operating system frees at once.
+
+    What the interpreter does first is done here too, in its order: wait for
+    the threads that are not daemons, run the ``atexit`` functions (those of
+    multiprocessing, concurrent.futures, logging and weakref finalizers, and a
+    coverage measurement's), and flush the standard streams.  Where the flush
+    fails (a closed pipe), the interpreter's own exit reports it as before.
+    """
+    import atexit
+    import os
+    if not isinstance(code, int) or isinstance(code, bool):
+        sys.exit(code)
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        sys.exit(code)
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """terminal.cli, the ``spart-uq`` program: main's exit status, after gc.freeze (the
-interpreter's final collections then skip what the imports made)."""
+interpreter's final collections then skip what the imports made), by terminal._exit
+(without the teardown of the modules' objects)."""
 from __future__ import annotations
 
 import gc
@@ -18,6 +19,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("code", [0, 2, 130])
 def test_cli_exits_with_mains_status_after_freezing(monkeypatch, code):
     monkeypatch.setattr(terminal, "main", lambda: code)
+    monkeypatch.setattr(terminal, "_exit", sys.exit)   # the real one would end pytest
     gc.unfreeze()
     try:
         with pytest.raises(SystemExit) as e:
@@ -45,3 +47,35 @@ def test_python_dash_m_runs_cli():
                           str(REPO / "studies" / "sobol_gain.toml"), "--jobs", "0"],
                          capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def _exit_in_a_child(body, code):
+    script = ("import atexit, sys, threading, time\n"
+              "from spart_uq import terminal\n" + body + f"\nterminal._exit({code!r})\n")
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=REPO)
+
+
+def test_exit_waits_for_threads_runs_atexit_and_flushes_first():
+    # what the interpreter would do before its teardown, in its order: the threads
+    # that are not daemons, then the atexit functions, then the streams flushed
+    out = _exit_in_a_child(
+        "class Torn:\n"
+        "    def __del__(self):\n"
+        "        sys.stdout.write('teardown;')\n"
+        "kept = Torn()\n"   # freed only by the modules' teardown, which is skipped
+        "atexit.register(lambda: sys.stdout.write('atexit;'))\n"
+        "def late():\n"
+        "    time.sleep(0.3)\n"
+        "    sys.stdout.write('thread;')\n"
+        "threading.Thread(target=late).start()\n"
+        "sys.stdout.write('buffered;')\n"
+        "sys.stderr.write('err')", 3)
+    assert out.returncode == 3, out.stderr
+    assert out.stdout == "buffered;thread;atexit;"
+    assert out.stderr == "err"
+
+
+def test_exit_with_a_status_that_is_no_int_is_sys_exits():
+    out = _exit_in_a_child("", "a message")
+    assert out.returncode == 1 and out.stderr.strip() == "a message"

@@ -92,6 +92,7 @@ def test_the_command_line_pins_blas_before_numpy_loads(monkeypatch):
         return 0
     monkeypatch.setattr(terminal, "main", main)
     monkeypatch.setattr(gc, "freeze", lambda: None)   # this long process's objects stay collectable
+    monkeypatch.setattr(terminal, "_exit", sys.exit)   # the real one would end pytest
     with pytest.raises(SystemExit) as stop:
         terminal.cli()
     assert stop.value.code == 0
