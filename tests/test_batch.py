@@ -286,7 +286,8 @@ def test_edit_that_leaves_the_runs_alone_reuses_them(mc_reference, tmp_path):
 def test_report_says_what_the_figures_cover_and_what_a_rerun_did(tmp_path, monkeypatch):
     from spart_uq.studies.methods import _common
     whole = _common.figure_sample
-    monkeypatch.setattr(_common, "figure_sample", lambda f, n: whole(f, n, max_rows=100))
+    monkeypatch.setattr(_common, "figure_sample",
+                        lambda f, n, max_rows=None: whole(f, n, max_rows=100))
     res = run(SOBOL, tmp_path / "s", jobs=1)
     text = res.report.read_text(encoding="utf-8")
     assert "shaded (the first 100 of the 512 runs)." in text

@@ -1,10 +1,12 @@
 """runner.gather.ColumnGatherer: the analysis's columns gathered from each chunk as the run
 stores it are the columns read back after it, and a chunk it cannot take falls back to
-reading (studies/methods/_common.py)."""
+reading (studies/methods/_common.py).  The same for the figure sample and its ranks
+(_common.EarlySample)."""
 from __future__ import annotations
 
 import random
 import textwrap
+import threading
 
 import numpy as np
 import pandas as pd
@@ -181,3 +183,49 @@ def test_a_rerun_over_finished_chunks_gathers_them_too(tmp_path, monkeypatch):
     assert again.runs["base"].reused == again.runs["base"].n_chunks
     for key in ("summary", "band", "status_counts"):
         assert_frame_equal(again.tables[key], first.tables[key], check_exact=True)
+
+
+def test_the_early_sample_is_the_figure_sample_and_its_ranks_are_kept(tmp_path):
+    from spart_uq.studies import findings
+    folder = stored(tmp_path / "run", [chunk(i) for i in range(5)])
+    early = _common.EarlySample(folder, 5, ROWS, ["L_tot", "run", "absent"], max_rows=10)
+    for i in (1, 3, 4):           # chunk 0 not stored yet: nothing is read
+        early.ready(i)
+    assert early.thread is None
+    early.ready(0)                # chunks 0 and 1 hold the first 10 runs
+    got = early.result()
+    assert_frame_equal(got, _common.figure_sample(folder, 5, max_rows=10), check_exact=True)
+    assert len(got) == 10
+    assert findings._ranked[0] is got and set(findings._ranked[1]) == {"L_tot", "run"}
+    assert_frame_equal(findings.ranks_of(got, ["run", "L_tot"]), got[["run", "L_tot"]].rank(),
+                       check_exact=True)
+
+
+def test_an_early_sample_whose_chunks_did_not_all_come_or_cannot_be_read_is_none(tmp_path):
+    folder = stored(tmp_path / "run", [chunk(i) for i in range(5)])
+    partial = _common.EarlySample(folder, 5, ROWS, max_rows=10)
+    partial.ready(1)
+    assert partial.result() is None
+    store.chunk_path(folder, 0).write_bytes(b"not parquet")
+    broken = _common.EarlySample(folder, 5, ROWS, max_rows=10)
+    broken.ready(0)
+    broken.ready(1)
+    assert broken.result() is None   # read again after the run, which reports the error
+
+
+def test_a_montecarlo_run_takes_its_figure_sample_early_with_its_ranks(tmp_path, monkeypatch):
+    from spart_uq.studies import findings
+    reads = []
+    whole = _common.figure_sample
+
+    def figure_sample(folder, n_chunks, max_rows=_common.FIGURE_ROWS):
+        reads.append((n_chunks, threading.current_thread().name))
+        return whole(folder, n_chunks, max_rows)
+    monkeypatch.setattr(_common, "figure_sample", figure_sample)
+    res = _run(tmp_path, "early")
+    n_chunks = res.runs["base"].n_chunks
+    # 600 runs, all in the sample: read once, in its thread while the other variant ran
+    assert n_chunks == 9 and reads == [(n_chunks, "figure-sample")]
+    assert res.sample is findings._ranked[0]
+    assert set(findings._ranked[1]) == {"B", "L_tot", "G"}
+    assert_frame_equal(res.sample, whole(res.out_dir, n_chunks), check_exact=True)

@@ -124,25 +124,57 @@ def rank_correlations(sample, inputs, output):
     if sample[inputs].isna().to_numpy().any():
         return sample[inputs].corrwith(sample[output], method="spearman")
     kept = sample[output].notna()
-    if kept.all():   # the inputs' ranks over every row, shared by the outputs
-        ranks = _input_ranks(sample, inputs)
-        return ranks.corrwith(sample[output].rank())
+    if kept.all():   # each column's ranks over every row, shared by the outputs
+        ranks = ranks_of(sample, inputs + [output])
+        return ranks[inputs].corrwith(ranks[output])
     ranks = sample.loc[kept, inputs + [output]].rank()
     return ranks[inputs].corrwith(ranks[output])
 
 
-_ranked: list = []   # [sample, inputs, their ranks] of the last call of _input_ranks
+_ranked: list = []   # [sample, {column: its ranks}] of the last sample ranked
 
 
-def _input_ranks(sample, inputs):
-    """``sample[inputs].rank()``, kept for the next call on the same sample: a
-    report asks for the rank correlations of its one figure sample (100,000 runs)
-    with each output in turn.  The sample is held with its ranks, so ``is``
-    cannot match another frame that took its place in memory; it is not
-    changed after the analysis made it."""
-    if not (_ranked and _ranked[0] is sample and _ranked[1] == inputs):
-        _ranked[:] = [sample, inputs, sample[inputs].rank()]
-    return _ranked[2]
+def ranks_of(sample, columns):
+    """``sample[columns].rank()``, each column's ranks kept for the next call on
+    the same sample: a report asks for the rank correlations of its one figure
+    sample (100,000 runs) with each output in turn, and the run ranks them
+    ahead, while its model runs go on (``methods._common``).  The sample is held
+    with its ranks, so ``is`` cannot match another frame that took its place in
+    memory; it is not changed after the analysis made it.  A column's ranks are
+    the same alone as beside others (pandas ranks each column by itself)."""
+    if not (_ranked and _ranked[0] is sample):
+        _ranked[:] = [sample, {}]
+    kept = _ranked[1]
+    import pandas as pd
+    for c in dict.fromkeys(columns):
+        if c not in kept:
+            values = sample[c].to_numpy()
+            ranks = _average_ranks(values)
+            kept[c] = (pd.Series(ranks, index=sample.index, name=c) if ranks is not None
+                       else sample[c].rank())
+    return pd.DataFrame({c: kept[c] for c in columns}, copy=False)
+
+
+def _average_ranks(values):
+    """pandas' ``rank()`` (ties averaged, from 1) of a numeric column without NaN, by
+    numpy's stable argsort, or None for any other column (pandas ranks it then).
+
+    The same values as pandas' (the average of k tied ranks from s + 1 is
+    (2s + k + 1) / 2, a half-integer, exact in floats), in about two thirds of its
+    time, and numpy sorts without the interpreter's lock: a report's ranks are
+    taken in a thread while the command dispatches its chunks
+    (``methods._common.EarlySample``), which pandas' ranking held up.
+    """
+    if values.dtype.kind not in "fiu" or values.size == 0 or \
+            (values.dtype.kind == "f" and np.isnan(values).any()):
+        return None
+    order = np.argsort(values, kind="stable")
+    ordered = values[order]
+    starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
+    ends = np.append(starts[1:], values.size)
+    ranks = np.empty(values.size)
+    ranks[order] = np.repeat((starts + ends + 1) / 2.0, ends - starts)
+    return ranks
 
 
 def correlates(sample, inputs, output):

@@ -81,11 +81,11 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
         for k, (name, mdl, gain) in enumerate(study.variants):
             folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
             last = k == len(study.variants) - 1
-            ev, gathered = model_runs(study, name, mdl, gain, folder, result, opts, design,
-                                      source, columns, last)
+            ev, gathered, early = model_runs(study, name, mdl, gain, folder, result, opts,
+                                             design, source, columns, last)
             while pending and pending[0].finished.is_set():   # those done meanwhile
                 record_variant(study, result, *pending.pop(0).result())
-            job = _Analysis(study, name, mdl, gain, folder, ev, analyse, gathered)
+            job = _Analysis(study, name, mdl, gain, folder, ev, analyse, gathered, early)
             if last or ev.n_runs > OVERLAP_RUNS:
                 for earlier in pending:
                     record_variant(study, result, *earlier.result())
@@ -106,8 +106,9 @@ OVERLAP_RUNS = 2_000_000   # runs of a variant whose analysis may overlap the ne
 
 def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None, columns=(),
                last=False):
-    """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator
-    and the :class:`~spart_uq.runner.gather.ColumnGatherer` of its analysis's columns."""
+    """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator,
+    the :class:`~spart_uq.runner.gather.ColumnGatherer` of its analysis's columns
+    and, for the base variant, the :class:`EarlySample` of its figures (else None)."""
     n_design = (design.shape[0] if design is not None else
                 source.n_rows if source is not None else study.settings["N"])
     ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
@@ -120,10 +121,14 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
     # chunk is on disk (runner/assemble.py), and the analysis's columns gathered
     gatherer = ColumnGatherer(folder, ev.n_chunks, ev.chunk_rows, ev.n_runs,
                               analysis_columns(study), count="status")
+    early = (EarlySample(folder, ev.n_chunks, ev.chunk_rows, ranked_columns(study))
+             if name == "base" else None)
     with SamplesAssembler(folder, ev.n_chunks) as assembler:
         def ready(i):
             assembler.ready(i)
             gatherer.ready(i)
+            if early is not None:
+                early.ready(i)
         stats = run_chunks(ev, ev.n_chunks, out_dir=folder, fingerprint=fingerprint,
                            rows_per_chunk=ev.chunk_rows, desc=f"{study.name}:{name}",
                            on_chunk=ready, **opts)
@@ -133,17 +138,17 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
         # the analysis's peak memory without the idle workers' and the forkserver's
         # (started for a run that turned out to fit in one chunk, or to be complete)
         end_workers()
-    return ev, gatherer
+    return ev, gatherer, early
 
 
 class _Analysis:
     """``analyse(study, folder, ev)`` of one variant, here or in :class:`_AnalysisThread`."""
 
-    def __init__(self, study, name, mdl, gain, folder, ev, analyse, gathered=None):
+    def __init__(self, study, name, mdl, gain, folder, ev, analyse, gathered=None, early=None):
         self.args = (study, folder, ev)
         self.variant = (name, mdl, gain, folder, ev)
         self.analyse, self.out, self.error = analyse, None, None
-        self.gathered = gathered
+        self.gathered, self.early = gathered, early
         self.finished = threading.Event()
 
     def run(self):
@@ -155,7 +160,11 @@ class _Analysis:
             seconds = time.perf_counter() - t
             # the base variant's runs for the figures, read here too, not between model runs
             _, folder, ev = self.args
-            sample = figure_sample(folder, ev.n_chunks) if self.variant[0] == "base" else None
+            sample = None
+            if self.variant[0] == "base":
+                sample = self.early.result() if self.early is not None else None
+                if sample is None:
+                    sample = figure_sample(folder, ev.n_chunks)
             self.out = (tables, seconds, sample)
         except BaseException as e:   # raised in the caller's thread, by result()
             self.error = e
@@ -324,6 +333,60 @@ def status_counts(folder, n_chunks):
         counts = count_values(folder, n_chunks, "status", verify=False)
     return pd.DataFrame(sorted(((str(k), v) for k, v in counts.items()), key=lambda kv: -kv[1]),
                         columns=["status", "count"])
+
+
+def ranked_columns(study):
+    """The columns of the figure sample that the report ranks (a plain Monte Carlo
+    study's rank correlations of its inputs with each output); none for the other
+    methods, whose drivers come from their indices."""
+    return [*study.names, *study.outputs] if study.method == "montecarlo" else []
+
+
+class EarlySample:
+    """The base variant's figure sample (:func:`figure_sample`), read as soon as the
+    chunks that hold it are stored, and the ranks its report will ask for
+    (:func:`~..findings.ranks_of`), in a thread while the other chunks are computed:
+    after the last chunk both cores would otherwise wait on them.
+
+    ``ready(i)`` takes each stored chunk (an ``on_chunk``).  :meth:`result` gives
+    the sample, or None where its chunks were not all met (a resumed run reuses
+    them) or the read failed: the caller then reads it after the run, meeting any
+    error there with its message.
+    """
+
+    def __init__(self, folder, n_chunks, rows_per_chunk, columns=(), max_rows=None):
+        max_rows = FIGURE_ROWS if max_rows is None else max_rows
+        # the first chunks, as many as hold max_rows runs: read as a run of that
+        # many chunks, they are the runs figure_sample() reads from the whole run
+        first = min(n_chunks, -(-max_rows // rows_per_chunk))
+        self.args = (folder, first, max_rows)
+        self.columns = list(columns)
+        self.missing = set(range(first))
+        self.thread, self.sample = None, None
+
+    def ready(self, i):
+        self.missing.discard(i)
+        if not self.missing and self.thread is None:
+            self.thread = threading.Thread(target=self._read, name="figure-sample",
+                                           daemon=True)
+            self.thread.start()
+
+    def _read(self):
+        try:
+            sample = figure_sample(*self.args)
+            columns = [c for c in self.columns if c in sample]
+            if columns:
+                from ..findings import ranks_of
+                ranks_of(sample, columns)
+            self.sample = sample
+        except Exception:   # any: read again after the run, where it is reported
+            self.sample = None
+
+    def result(self):
+        if self.thread is None:
+            return None
+        self.thread.join()
+        return self.sample
 
 
 def figure_sample(folder, n_chunks, max_rows=FIGURE_ROWS):
