@@ -459,6 +459,32 @@ def test_given_data_leaves_the_global_state_and_filters_and_prints_nothing(capsy
     assert capsys.readouterr().out == ""
 
 
+def test_given_data_calls_take_turns_in_threads_with_the_same_indices():
+    """Two threads at once (a study's analyses may run so): each call holds the lock
+    while SALib changes the process's state, and the indices are the serial ones."""
+    import threading
+    X, Y = given_sample(200)
+
+    def call():
+        return given_data.given_data_indices(["a", "b"], X, Y, output="L", methods=["pawn"],
+                                             num_resamples=3, seed=1)
+    serial = call()
+    with given_data._salib_side_effects():
+        assert given_data._SALIB.locked()
+    assert not given_data._SALIB.locked()
+    got = [None, None]
+
+    def run(k):
+        got[k] = call()
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for frame in got:
+        pd.testing.assert_frame_equal(frame, serial)
+
+
 @pytest.mark.parametrize("X, Y, kw, message", [
     (np.zeros((5, 3)), np.zeros(5), {}, "X must be (n, 2) and Y (n,); got (5, 3) and (5,)"),
     (np.zeros((5, 2)), np.zeros((5, 1)), {}, "X must be (n, 2) and Y (n,); got (5, 2) and (5, 1)"),

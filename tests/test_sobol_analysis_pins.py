@@ -174,6 +174,32 @@ def test_the_constant_output_warnings_whole_at_the_caller_s_line():
     assert caller_file(w) in (__file__, None)
 
 
+@pytest.mark.parametrize("conf_method", ["bootstrap", "asymptotic"])
+def test_constant_output_quiet_silences_this_thread_alone(conf_method):
+    """Both warnings are silenced in the block, in its thread: another thread, and
+    this one after the block, warn as before; the indices are 0 either way."""
+    import threading
+    constant = np.full(8 * 4, 2.0)
+
+    def run(where):
+        res = analyze(PROBLEM, constant, num_resamples=3, seed=1, conf_method=conf_method)
+        where.append(float(np.abs(res.S1).sum() + np.abs(res.ST).sum()))
+    quiet, other, after = [], [], []
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        with sobol_analysis.constant_output_quiet():
+            run(quiet)
+            with sobol_analysis.constant_output_quiet():   # nested: still quiet after it
+                pass
+            run(quiet)
+            thread = threading.Thread(target=run, args=(other,))
+            thread.start()
+            thread.join()
+        run(after)
+    assert len(rec) == 2 and {str(w.message) for w in rec} <= {CONSTANT_BOOT, CONSTANT_ASY}
+    assert quiet == [0.0, 0.0] and other == [0.0] and after == [0.0]
+
+
 @pytest.mark.parametrize("conf_method, message", [("bootstrap", CONSTANT_BOOT),
                                                   ("asymptotic", CONSTANT_ASY)])
 def test_a_spread_of_exactly_eps_counts_as_constant(conf_method, message):

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import threading
 import warnings
 
 import numpy as np
@@ -48,16 +49,25 @@ METHODS = ("delta", "pawn", "rbd_fast")
 COLUMNS = ["output", "parameter", "parameter_2", "index", "value", "conf"]
 
 
+_SALIB = threading.Lock()   # one SALib call at a time: its side effects are the process's
+
+
 @contextlib.contextmanager
 def _salib_side_effects():
-    """Restore the global NumPy random state and warning filters after a SALib call."""
-    state = np.random.get_state()
-    try:   # delta also prints notices from inside the computation
-        with warnings.catch_warnings(record=True), contextlib.redirect_stdout(io.StringIO()):
-            warnings.simplefilter("ignore")
-            yield
-    finally:
-        np.random.set_state(state)
+    """Restore the global NumPy random state and warning filters after a SALib call.
+
+    Those, and the standard output redirected, are one for the whole process: a
+    study's analyses may run in two threads at once (``studies.methods._common``),
+    so the calls take turns."""
+    with _SALIB:
+        state = np.random.get_state()
+        try:   # delta also prints notices from inside the computation
+            with warnings.catch_warnings(record=True), \
+                    contextlib.redirect_stdout(io.StringIO()):
+                warnings.simplefilter("ignore")
+                yield
+        finally:
+            np.random.set_state(state)
 
 
 def given_data_indices(names, X, Y, *, output, methods=METHODS, num_resamples=20,

@@ -48,7 +48,9 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import numbers
+import threading
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -211,9 +213,9 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
     r = rng.integers(N, size=(N, num_resamples), dtype=_index_dtype(N))
     spread = _resampled_spread(A, B, r)
     if spread <= _EPS:
-        warnings.warn("Y is constant over the A and B rows (of the sample or of "
-                      "every bootstrap replicate); those indices are set to 0, "
-                      "as SALib does.", RuntimeWarning, stacklevel=2)
+        _warn_constant("Y is constant over the A and B rows (of the sample or of "
+                       "every bootstrap replicate); those indices are set to 0, "
+                       "as SALib does.", stacklevel=3)
     S1_b, ST_b, S2_b = _bootstrap_estimates(A, B, AB, BA, r, flat=spread <= _EPS)
 
     S1_conf, ST_conf = _conf(S1_b, z), _conf(ST_b, z)
@@ -231,14 +233,40 @@ def analyze(problem, Y, *, calc_second_order=True, num_resamples=1000,
         ST_resamples=ST_b if keep_resamples else None)
 
 
+_quiet = threading.local()   # .on: this thread's analyses do not warn of a constant Y
+
+
+@contextlib.contextmanager
+def constant_output_quiet():
+    """In this block, and in this thread only, :func:`analyze` does not warn that
+    Y is constant (its indices are still set to 0).
+
+    What ``warnings.catch_warnings`` with a filter would do, without changing the
+    process's warning filters, which are one list for every thread: a study's
+    analyses run in two threads at once (``studies.methods._common``), and one
+    leaving its block would restore the filters under the other.
+    """
+    before = getattr(_quiet, "on", False)
+    _quiet.on = True
+    try:
+        yield
+    finally:
+        _quiet.on = before
+
+
+def _warn_constant(message, stacklevel):
+    if not getattr(_quiet, "on", False):
+        warnings.warn(message, RuntimeWarning, stacklevel=stacklevel)
+
+
 def _asymptotic_result(A, B, AB, BA, estimates, z, *, names, conf_level, seed):
     """The SobolResult of :func:`analyze` with delta-method intervals."""
     S1, ST, S2 = estimates
     D = len(names)
     spread = float(np.ptp(np.r_[A, B]))
     if spread <= _EPS:
-        warnings.warn("Y is constant over the A and B rows; those indices are set to 0, "
-                      "as SALib does.", RuntimeWarning, stacklevel=3)
+        _warn_constant("Y is constant over the A and B rows; those indices are set to 0, "
+                       "as SALib does.", stacklevel=4)
     # zero half-widths where the pooled variance is <= eps (the indices are 0 there)
     S1_conf, ST_conf, S2_pairs = sobol_asymptotic.half_widths(A, B, AB, BA, z, _pair_chunks)
     S2_conf = None

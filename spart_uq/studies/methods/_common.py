@@ -71,9 +71,10 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
     process would only wait for its workers (not for the last variant, nor above
     :data:`OVERLAP_RUNS` runs, whose analysis memory should not add to the
     workers').  One thread takes the analyses in turn, so that the next model
-    runs start as soon as a variant's are done, never waiting for an analysis,
-    and no two analyses share the process's warning filters; the tables are
-    written and recorded in the variants' order.
+    runs start as soon as a variant's are done, never waiting for an analysis;
+    after the last model runs this thread takes the queued analyses from the
+    back, so that both cores analyse.  The tables are written and recorded in
+    the variants' order.
     """
     _import_report_modules()
     analyses, pending = _AnalysisThread(), []
@@ -81,21 +82,31 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
         for k, (name, mdl, gain) in enumerate(study.variants):
             folder = result.out_dir if k == 0 else result.out_dir / "variants" / name
             last = k == len(study.variants) - 1
+            # the workers are ended after the last model runs, before the analysis's
+            # memory, unless analyses are still queued: ending them then waited on
+            # those analyses' hold on the interpreter (0.3-0.4 s in the flagship)
+            # while this thread could analyse beside them
             ev, gathered, early = model_runs(study, name, mdl, gain, folder, result, opts,
-                                             design, source, columns, last)
+                                             design, source, columns, last and not pending)
             while pending and pending[0].finished.is_set():   # those done meanwhile
                 record_variant(study, result, *pending.pop(0).result())
             job = _Analysis(study, name, mdl, gain, folder, ev, analyse, gathered, early)
             if last or ev.n_runs > OVERLAP_RUNS:
+                # this thread analyses too: this variant, then the queued ones from the
+                # last back, while the analysis thread takes them from the first
+                for later in [job, *reversed(pending)]:
+                    if later.claim():
+                        later.run()
                 for earlier in pending:
                     record_variant(study, result, *earlier.result())
                 pending.clear()
-                job.run()
                 record_variant(study, result, *job.result())
             else:
                 pending.append(analyses.submit(job))
     finally:
         analyses.close()
+    if result.runs[study.variants[-1][0]].backend != "dask":
+        end_workers()   # where analyses were queued at the last model runs' end
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
@@ -108,7 +119,8 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
                last=False):
     """One variant's chunks computed (or reused) in ``folder``; returns its Evaluator,
     the :class:`~spart_uq.runner.gather.ColumnGatherer` of its analysis's columns
-    and, for the base variant, the :class:`EarlySample` of its figures (else None)."""
+    and, for the base variant, the :class:`EarlySample` of its figures (else None).
+    ``last``: the worker processes are ended after these model runs."""
     n_design = (design.shape[0] if design is not None else
                 source.n_rows if source is not None else study.settings["N"])
     ev = evaluator(study, mdl, gain, study.scenarios, design, n_design, study.chunk_rows,
@@ -142,7 +154,10 @@ def model_runs(study, name, mdl, gain, folder, result, opts, design, source=None
 
 
 class _Analysis:
-    """``analyse(study, folder, ev)`` of one variant, here or in :class:`_AnalysisThread`."""
+    """``analyse(study, folder, ev)`` of one variant, here or in :class:`_AnalysisThread`:
+    by the first to :meth:`claim` it."""
+
+    _claims = threading.Lock()
 
     def __init__(self, study, name, mdl, gain, folder, ev, analyse, gathered=None, early=None):
         self.args = (study, folder, ev)
@@ -150,6 +165,13 @@ class _Analysis:
         self.analyse, self.out, self.error = analyse, None, None
         self.gathered, self.early = gathered, early
         self.finished = threading.Event()
+        self.claimed = False
+
+    def claim(self):
+        """True for the first caller only: the one that runs it."""
+        with self._claims:
+            first, self.claimed = not self.claimed, True
+        return first
 
     def run(self):
         t = time.perf_counter()
@@ -201,7 +223,8 @@ class _AnalysisThread:
 
     def _work(self):
         while (job := self.jobs.get()) is not None:
-            job.run()
+            if job.claim():   # else the caller's thread took it
+                job.run()
 
     def close(self):
         """No more jobs: the thread ends after those it has."""

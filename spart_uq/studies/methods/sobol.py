@@ -1,8 +1,6 @@
 """Method 'sobol': Saltelli's design and Sobol' indices of every output."""
 from __future__ import annotations
 
-import warnings
-
 from . import Method
 
 
@@ -47,10 +45,10 @@ def indices(study, data):
     import pandas as pd
 
     from ...probability import analysis
+    from ...probability.sobol_analysis import constant_output_quiet
     from ..dependence import factors
     s, idx, conv, names = study.settings, [], [], factors(study)   # groups' names, if any
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Y is constant", category=RuntimeWarning)
+    with constant_output_quiet():
         for o in study.outputs:
             Y = data[o].to_numpy()
             kw = dict(output=o, second_order=s["second_order"], conf_level=s["conf_level"],
