@@ -12,7 +12,9 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import re
 import signal
+import sys
 import threading
 
 #: what the server imports before it forks the first worker
@@ -22,6 +24,37 @@ PRELOAD = ["spart_uq.runner.worker_preload"]
 def available() -> bool:
     """Whether this platform has a forkserver (POSIX)."""
     return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+_GUARD = re.compile(r"""__name__\s*==\s*['"]__main__['"]""")
+
+
+def main_is_guarded() -> bool:
+    """Whether this program's main module may be imported again in a worker.
+
+    A worker forked from the server imports the program's main module again
+    before its first chunk (multiprocessing's preparation of every process it
+    starts this way).  A script that runs a study at its top level, without
+    ``if __name__ == "__main__":``, would then start the study again inside each
+    worker, which multiprocessing refuses: each worker died before its first
+    chunk, and the run ended with "the worker process died twice".  loky's own
+    start method does not import the main module (it pickles what the main
+    module defines by value), so such a script gets those workers instead.
+    True where there is no main file (an interactive session, a notebook,
+    ``python -c``) or where the file holds the guard; False for a file without
+    it, or one that cannot be read (``python -`` reads standard input).
+    """
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    path = getattr(spec, "origin", None) if getattr(spec, "name", None) else \
+        getattr(main, "__file__", None)
+    if path is None:
+        return True
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return _GUARD.search(fh.read()) is not None
+    except OSError:
+        return False
 
 
 _unused: list = []   # [True] while the server runs for an early start() no pool has used

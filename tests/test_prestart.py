@@ -315,3 +315,74 @@ def test_the_workers_preload_leaves_out_what_only_the_parent_uses():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+SCRIPT = """
+import sys
+sys.path.insert(0, "tests")
+import _runner_tasks as tasks
+from joblib.externals.loky.backend import context
+from spart_uq.runner import read_chunks, run_chunks
+{guard}
+run_chunks(tasks.parent_task, 4, out_dir={out!r}, fingerprint={{"t": 1}}, jobs=2,
+           progress=False)
+print(len(read_chunks({out!r}, 4)), context.get_start_method())
+"""
+
+
+def _script(tmp_path, guard):
+    """A script file that runs chunks on two workers, with or without the guard
+    (its run indented under it), run as ``python FILE`` from the repository."""
+    import subprocess
+    import sys
+    import textwrap
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    text = SCRIPT.format(guard='if __name__ == "__main__":' if guard else "",
+                         out=str(tmp_path / "run"))
+    if guard:
+        head, body = text.split('if __name__ == "__main__":\n')
+        text = head + 'if __name__ == "__main__":\n' + textwrap.indent(body, "    ")
+    path = tmp_path / "script.py"
+    path.write_text(text)
+    return subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
+                          cwd=repo, timeout=300, env={**os.environ, "PYTHONPATH": repo})
+
+
+def test_a_script_without_the_main_guard_runs_on_loky_s_own_workers(tmp_path):
+    """A worker forked from the server imports the main module again: a script that
+    runs at its top level would run again in each worker, which died before its
+    first chunk ("died twice").  Such a script gets loky's own workers instead."""
+    out = _script(tmp_path, guard=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["4", "None"]   # every chunk; no forkserver chosen
+    assert "Traceback" not in out.stderr, out.stderr
+
+
+def test_a_script_with_the_main_guard_gets_the_forkserver(tmp_path):
+    out = _script(tmp_path, guard=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["4", "forkserver"]
+
+
+def test_main_is_guarded_reads_the_main_module_s_file(tmp_path, monkeypatch):
+    import sys
+    import types
+    from spart_uq import forkserver
+
+    def main(path=None, spec_name=None, origin=None):
+        module = types.ModuleType("__main__")
+        if path is not None:
+            module.__file__ = str(path)
+        module.__spec__ = (types.SimpleNamespace(name=spec_name, origin=str(origin))
+                           if spec_name else None)
+        monkeypatch.setitem(sys.modules, "__main__", module)
+        return forkserver.main_is_guarded()
+    guarded, bare = tmp_path / "guarded.py", tmp_path / "bare.py"
+    guarded.write_text("import x\nif __name__ == '__main__':\n    x.run()\n")
+    bare.write_text("import x\nx.run()  # __main__ named only in a comment\n")
+    assert main() is True                              # interactive, a notebook, python -c
+    assert main(guarded) is True
+    assert main(bare) is False
+    assert main(tmp_path / "missing.py") is False       # python - (standard input)
+    assert main(bare, spec_name="pkg.tool", origin=guarded) is True   # python -m: the module
+    assert main(guarded, spec_name="pkg.tool", origin=bare) is False

@@ -51,12 +51,16 @@ def _fork_from_server() -> None:
     forkserver does that once and forks each worker from itself (loky still
     watches the workers, so a dead one is detected as before).  The server is
     a fresh interpreter too (nothing of this process's threads or state is
-    forked).  Left alone where a start method has been chosen already, or
-    where the platform has no forkserver.
+    forked).  Left alone where a start method has been chosen already, where
+    the platform has no forkserver, or where the program's main module may not be
+    imported again in a worker (a script without the ``__main__`` guard,
+    :func:`~spart_uq.forkserver.main_is_guarded`): loky's own start method serves
+    there.
     """
     from joblib.externals.loky.backend import context
 
-    if not forkserver.available() or context.get_start_method() is not None:
+    if not forkserver.available() or context.get_start_method() is not None or \
+            not forkserver.main_is_guarded():
         return
     context.set_start_method("forkserver")
     context.get_context("forkserver").set_forkserver_preload(forkserver.PRELOAD)
