@@ -153,3 +153,27 @@ def test_rank_correlations_reuse_the_inputs_ranks_only_for_the_same_sample():
         np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=1e-12, atol=0)
         assert list(got.index) == inputs
     assert findings._ranked[0] is first   # the last call's sample is the one kept
+
+
+def test_ranks_of_are_pandas_ranks_of_every_kind_of_column():
+    """numpy's ranks where a column is numeric without NaN, pandas' elsewhere: the
+    values are pandas' rank() either way (ties averaged, NaN kept as NaN)."""
+    from spart_uq.studies import findings
+    rng = np.random.default_rng(9)
+    n = 2000
+    frame = pd.DataFrame({
+        "smooth": rng.normal(size=n),
+        "ties": np.round(rng.random(n), 2),
+        "ints": rng.integers(0, 7, n),
+        "zeros": np.where(rng.random(n) < 0.5, -0.0, 0.0),
+        "infinite": np.where(rng.random(n) < 0.1, np.inf, rng.random(n)),
+        "nan": np.where(rng.random(n) < 0.1, np.nan, rng.random(n)),
+        "text": rng.choice(["a", "b", "c"], n),
+    })
+    got = findings.ranks_of(frame, list(frame))
+    pd.testing.assert_frame_equal(got, frame.rank(), check_exact=True)
+    assert findings._average_ranks(frame["nan"].to_numpy()) is None
+    assert findings._average_ranks(frame["text"].to_numpy()) is None
+    assert findings._average_ranks(np.array([], float)) is None
+    np.testing.assert_array_equal(findings._average_ranks(np.array([2.0, 1.0, 2.0, 5.0])),
+                                  [2.5, 1.0, 2.5, 4.0])
