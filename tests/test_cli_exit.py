@@ -79,3 +79,21 @@ def test_exit_waits_for_threads_runs_atexit_and_flushes_first():
 def test_exit_with_a_status_that_is_no_int_is_sys_exits():
     out = _exit_in_a_child("", "a message")
     assert out.returncode == 1 and out.stderr.strip() == "a message"
+
+
+def test_exit_where_the_flush_fails_is_the_interpreter_s_own():
+    # a standard output whose flush fails (a closed pipe): the interpreter reports it,
+    # and sets the status, as it would have without terminal._exit
+    body = ("class Closed:\n"
+            "    def write(self, text):\n"
+            "        return len(text)\n"
+            "    def flush(self):\n"
+            "        raise BrokenPipeError(32, 'Broken pipe')\n"
+            "sys.stdout = Closed()")
+    ours = _exit_in_a_child(body, 0)
+    plain = subprocess.run([sys.executable, "-c", "import sys\n" + body + "\nsys.exit(0)"],
+                           capture_output=True, text=True, cwd=REPO)
+    assert ours.returncode == plain.returncode == 120
+    for out in (ours, plain):   # the same report (but the object's address and the lines)
+        assert out.stderr.startswith("Exception ignored") and \
+            out.stderr.strip().endswith("BrokenPipeError: [Errno 32] Broken pipe"), out.stderr
