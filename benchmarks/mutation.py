@@ -100,6 +100,9 @@ TARGETS = {
     "cores": (["spart_uq/cores.py"], ["tests/test_cores.py"]),
     # the analysis's columns gathered as the chunks are stored
     "gather": (["spart_uq/runner/gather.py"], ["tests/test_gather.py"]),
+    # the report's sentences, and the ranks of its rank correlations
+    "findings": (["spart_uq/studies/findings.py"],
+                 ["tests/test_figures_fast.py", "tests/test_report.py", "tests/test_gather.py"]),
     "evaluate": (["spart_uq/studies/evaluate.py"],
                  ["tests/test_chunk_schema.py", "tests/test_chunk_table.py",
                   "tests/test_chunk_task.py", "tests/test_gain_pins2.py",

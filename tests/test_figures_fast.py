@@ -170,8 +170,15 @@ def test_ranks_of_are_pandas_ranks_of_every_kind_of_column():
         "nan": np.where(rng.random(n) < 0.1, np.nan, rng.random(n)),
         "text": rng.choice(["a", "b", "c"], n),
     })
+    frame.index = frame.index + 10     # the ranks keep the sample's own index
     got = findings.ranks_of(frame, list(frame))
     pd.testing.assert_frame_equal(got, frame.rank(), check_exact=True)
+    kept = findings._ranked[1]["smooth"]
+    again = findings.ranks_of(frame, ["ties", "smooth"])   # ranked once, then kept
+    assert findings._ranked[0] is frame and findings._ranked[1]["smooth"] is kept
+    assert list(again) == ["ties", "smooth"]
+    assert findings._average_ranks(np.array([3.0])).tolist() == [1.0]
+    assert findings._average_ranks(np.arange(4)[::-1]).tolist() == [4.0, 3.0, 2.0, 1.0]
     assert findings._average_ranks(frame["nan"].to_numpy()) is None
     assert findings._average_ranks(frame["text"].to_numpy()) is None
     assert findings._average_ranks(np.array([], float)) is None

@@ -160,10 +160,10 @@ def _average_ranks(values):
     numpy's stable argsort, or None for any other column (pandas ranks it then).
 
     The same values as pandas' (the average of k tied ranks from s + 1 is
-    (2s + k + 1) / 2, a half-integer, exact in floats), in about two thirds of its
-    time, and numpy sorts without the interpreter's lock: a report's ranks are
-    taken in a thread while the command dispatches its chunks
-    (``methods._common.EarlySample``), which pandas' ranking held up.
+    (2s + k + 1) / 2, a half-integer, exact in floats), and numpy sorts without
+    the interpreter's lock: a report's ranks are taken in a thread while the
+    command dispatches its chunks (``methods._common.EarlySample``), which pandas'
+    ranking held up (docs/benchmarks.md).
     """
     if values.dtype.kind not in "fiu" or values.size == 0 or \
             (values.dtype.kind == "f" and np.isnan(values).any()):

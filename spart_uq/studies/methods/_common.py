@@ -84,8 +84,8 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
             last = k == len(study.variants) - 1
             # the workers are ended after the last model runs, before the analysis's
             # memory, unless analyses are still queued: ending them then waited on
-            # those analyses' hold on the interpreter (0.3-0.4 s in the flagship)
-            # while this thread could analyse beside them
+            # those analyses' hold on the interpreter, while this thread could
+            # analyse beside them (docs/benchmarks.md)
             ev, gathered, early = model_runs(study, name, mdl, gain, folder, result, opts,
                                              design, source, columns, last and not pending)
             while pending and pending[0].finished.is_set():   # those done meanwhile
@@ -180,7 +180,8 @@ class _Analysis:
                 tables = self.analyse(*self.args)
             self.gathered = None   # its columns' memory, before the figures
             seconds = time.perf_counter() - t
-            # the base variant's runs for the figures, read here too, not between model runs
+            # the base variant's runs for the figures: read while its model runs went on
+            # (EarlySample), else here, not between model runs
             _, folder, ev = self.args
             sample = None
             if self.variant[0] == "base":
