@@ -155,6 +155,23 @@ def test_rank_correlations_reuse_the_inputs_ranks_only_for_the_same_sample():
     assert findings._ranked[0] is first   # the last call's sample is the one kept
 
 
+def test_ranks_of_a_numeric_column_is_not_ranked_by_pandas(monkeypatch):
+    """pandas' ranking holds the interpreter's lock, which the command's dispatch of
+    chunks waits on while a thread ranks the figure sample: numeric columns without
+    NaN are ranked by numpy."""
+    from spart_uq.studies import findings
+    frame = pd.DataFrame({"x": np.random.default_rng(2).random(500), "k": np.arange(500),
+                          "n": np.r_[np.nan, np.ones(499)]})
+    ranked = []
+    original = pd.Series.rank
+    monkeypatch.setattr(pd.Series, "rank", lambda self, *a, **k: ranked.append(self.name) or
+                        original(self, *a, **k))
+    monkeypatch.setattr(pd.DataFrame, "rank", lambda self, *a, **k: ranked.extend(self) or
+                        self.apply(original))
+    findings.ranks_of(frame, ["x", "k", "n"])
+    assert ranked == ["n"]
+
+
 def test_ranks_of_are_pandas_ranks_of_every_kind_of_column():
     """numpy's ranks where a column is numeric without NaN, pandas' elsewhere: the
     values are pandas' rank() either way (ties averaged, NaN kept as NaN)."""

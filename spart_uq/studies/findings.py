@@ -150,25 +150,27 @@ def ranks_of(sample, columns):
         if c not in kept:
             values = sample[c].to_numpy()
             ranks = _average_ranks(values)
-            kept[c] = (pd.Series(ranks, index=sample.index, name=c) if ranks is not None
+            kept[c] = (pd.Series(ranks, index=sample.index) if ranks is not None
                        else sample[c].rank())
     return pd.DataFrame({c: kept[c] for c in columns}, copy=False)
 
 
 def _average_ranks(values):
     """pandas' ``rank()`` (ties averaged, from 1) of a numeric column without NaN, by
-    numpy's stable argsort, or None for any other column (pandas ranks it then).
+    numpy's argsort, or None for any other column (pandas ranks it then).
 
     The same values as pandas' (the average of k tied ranks from s + 1 is
-    (2s + k + 1) / 2, a half-integer, exact in floats), and numpy sorts without
-    the interpreter's lock: a report's ranks are taken in a thread while the
-    command dispatches its chunks (``methods._common.EarlySample``), which pandas'
-    ranking held up (docs/benchmarks.md).
+    (2s + k + 1) / 2, a half-integer, exact in floats; the order of tied values
+    among themselves does not matter, so numpy's default sort, faster than its
+    stable one, serves), and numpy sorts without the interpreter's lock: a
+    report's ranks are taken in a thread while the command dispatches its chunks
+    (``methods._common.EarlySample``), which pandas' ranking held up
+    (docs/benchmarks.md).
     """
     if values.dtype.kind not in "fiu" or values.size == 0 or \
             (values.dtype.kind == "f" and np.isnan(values).any()):
         return None
-    order = np.argsort(values, kind="stable")
+    order = np.argsort(values)
     ordered = values[order]
     starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
     ends = np.append(starts[1:], values.size)
