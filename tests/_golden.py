@@ -108,6 +108,16 @@ def run_golden(method, out):
     return run_study(path, out=out, jobs=1, progress=False)
 
 
+def findings(result):
+    """The Findings of a golden run's report: its sentences, as report.md begins."""
+    from spart_uq.studies.methods import REGISTRY
+    method = REGISTRY[result.study.method]
+    return method.findings(result) if method.findings else []
+
+
+FINDINGS = GOLDEN / "findings.json"
+
+
 def chunk_heads(result):
     """The first HEAD_ROWS runs of every chunk of samples.parquet: each chunk's
     stream (or its slice of the design), the inputs and the model's values."""

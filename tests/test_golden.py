@@ -90,6 +90,24 @@ def test_first_runs_of_every_chunk_are_the_stored_ones(golden_runs, method):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("method", list(STUDIES))
+def test_the_findings_are_the_stored_sentences(golden_runs, method):
+    """The report's first words, every number in them formatted as stored: a
+    finding that moves, or a number it takes from another cell, fails."""
+    stored = json.loads(_golden.FINDINGS.read_text(encoding="utf-8"))
+    assert _golden.findings(golden_runs(method)) == stored[method], REGENERATE
+
+
+@pytest.mark.slow
+def test_the_findings_open_the_report(golden_runs):
+    res = golden_runs("montecarlo")
+    text = res.report.read_text(encoding="utf-8")
+    sentences = _golden.findings(res)
+    assert sentences and all(s in text for s in sentences)
+    assert text.index(sentences[0]) < text.index("![")   # before the first figure
+
+
+@pytest.mark.slow
 def test_summary_files_on_disk_are_the_tables(golden_runs):
     """What a user reads, summary.csv and indices.csv, is what was pinned."""
     res = golden_runs("sobol")

@@ -42,7 +42,11 @@ def write_study(method):
             res.tables[name].to_csv(_golden.table_file(method, name), index=False)
         if method != "table1":
             _golden.chunk_heads(res).to_csv(folder / "chunk_heads.csv", index=False)
-    print(f"wrote {folder}")
+        stored = json.loads(_golden.FINDINGS.read_text()) if _golden.FINDINGS.exists() else {}
+        stored[method] = _golden.findings(res)
+        _golden.FINDINGS.write_text(json.dumps(stored, indent=1, sort_keys=True,
+                                               ensure_ascii=False) + "\n", encoding="utf-8")
+    print(f"wrote {folder} and its findings in {_golden.FINDINGS.name}")
 
 
 def main(argv):
