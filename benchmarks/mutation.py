@@ -102,7 +102,8 @@ TARGETS = {
     "gather": (["spart_uq/runner/gather.py"], ["tests/test_gather.py"]),
     # the report's sentences, and the ranks of its rank correlations
     "findings": (["spart_uq/studies/findings.py"],
-                 ["tests/test_figures_fast.py", "tests/test_report.py", "tests/test_gather.py"]),
+                 ["tests/test_figures_fast.py", "tests/test_report.py", "tests/test_gather.py",
+                  "tests/test_golden.py", "-k", "not stream and not table and not chunk"]),
     "evaluate": (["spart_uq/studies/evaluate.py"],
                  ["tests/test_chunk_schema.py", "tests/test_chunk_table.py",
                   "tests/test_chunk_task.py", "tests/test_gain_pins2.py",
