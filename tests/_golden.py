@@ -27,6 +27,7 @@ STUDIES = {
     "morris": (GOLDEN / "studies" / "golden_morris.toml", ("summary", "indices")),
     "montecarlo": (GOLDEN / "studies" / "golden_mc.toml", ("summary",)),
     "lhs": (GOLDEN / "studies" / "golden_lhs.toml", ("summary", "band")),
+    "events": (GOLDEN / "studies" / "golden_events.toml", ("summary",)),
     "table1": (REPO / "studies" / "table1.toml", ("table1",)),
 }
 #: rows of each chunk of samples.parquet that are pinned (its first ones)

@@ -19,8 +19,9 @@ BAND = "the paper's 8-10 % band"
 
 
 def unit(output):
-    """The unit of an output by the paper's naming: L_* in m, T_* in s, V_* in m/s."""
-    return {"L": " m", "T": " s", "V": " m/s"}.get(output.split("_")[0], "")
+    """The unit of an output by the paper's naming: L_* in m, T_* in s, V_* in m/s,
+    omega_* in rad/s."""
+    return {"L": " m", "T": " s", "V": " m/s", "omega": " rad/s"}.get(output.split("_")[0], "")
 
 
 def fmt(v, output):
