@@ -17,6 +17,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/_golden.py
+# this checkout's package, not another one installed (a worktree's, a second clone's)
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import _golden  # noqa: E402
 
