@@ -86,8 +86,9 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
             # memory, unless analyses are still queued: ending them then waited on
             # those analyses' hold on the interpreter, while this thread could
             # analyse beside them (docs/benchmarks.md)
+            ended = last and not pending
             ev, gathered, early = model_runs(study, name, mdl, gain, folder, result, opts,
-                                             design, source, columns, last and not pending)
+                                             design, source, columns, ended)
             while pending and pending[0].finished.is_set():   # those done meanwhile
                 record_variant(study, result, *pending.pop(0).result())
             job = _Analysis(study, name, mdl, gain, folder, ev, analyse, gathered, early)
@@ -105,8 +106,8 @@ def run_chunked(study, result, opts, design, analyse, source=None, columns=()):
                 pending.append(analyses.submit(job))
     finally:
         analyses.close()
-    if result.runs[study.variants[-1][0]].backend != "dask":
-        end_workers()   # where analyses were queued at the last model runs' end
+    if not ended and result.runs[study.variants[-1][0]].backend != "dask":
+        end_workers()   # analyses were queued at the last model runs' end
     for phase, key in (("model [s]", "model runs [s]"), ("analysis [s]", "analysis [s]")):
         result.timings[phase] = sum(result.timings[f"{name}: {key}"]
                                     for name, _, _ in study.variants)
